@@ -4,19 +4,24 @@
 // shadow ray per hit towards each camera (rtcOccluded16), over the same frames and thread count,
 // and does nothing else. The simulator does that plus refinement in double, projection,
 // distortion, one point per column and triangulation. Both are timed side by side, alternating,
-// and the medians and their ratio are printed.
+// and the medians and their ratio are printed. Between them, two floor loops (columns_floor_loop)
+// do only part of the simulator's per-point work on the same rays: what they reach bounds from
+// above what any simulator of this scan can reach.
 //
 //   build/bin/bench_sim [--scene examples/blade.toml] [--threads 2] [--repeats 5] [--subdivide N]
 //                       [--samples S] [--frames F]
 // --samples sets the laser samples per frame, --frames keeps F frames spread evenly over the scan
 // (scaling with laser samples and frames).
 #include <embree3/rtcore.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <limits>
@@ -163,6 +168,140 @@ std::size_t bare_loop(const Bare& b, const sim::LaserModel& laser, const std::ve
   return rays;
 }
 
+// Part of what any simulator of this scan must add to the bare loop: each frame's hits projected into
+// each camera (pinhole, no distortion), and one (u, v) per image column written for every column
+// the segment between two consecutive visible hits crosses (linear in the image), 16 bytes a point,
+// appended to the thread's own array (no frame order, no nearest-crossing test, no refinement,
+// no triangulation, no resolution values). It traces the bare loop's rays, in the same packets.
+// With `triangulate`, each point is also triangulated from its (u, v) with the laser plane (eq. 5,
+// pinhole, one division) and the rig-frame point written too: 40 bytes a point.
+struct ColumnPoint {
+  double v;
+  std::int32_t column, frame;
+};
+struct ColumnPoint3 {
+  ColumnPoint uv;
+  double x, y, z;
+};
+struct ColumnOut {
+  tbb::enumerable_thread_specific<std::vector<ColumnPoint>> uv;
+  tbb::enumerable_thread_specific<std::vector<ColumnPoint3>> xyz;
+  std::size_t size() {
+    std::size_t n = 0;
+    for (const auto& v : uv) n += v.size();
+    for (const auto& v : xyz) n += v.size();
+    return n;
+  }
+};
+
+std::size_t columns_floor_loop(const Bare& b, const sim::LaserModel& laser, const std::vector<sim::CameraModel>& cams,
+                               const sim::Trajectory& traj, bool triangulate, ColumnOut& out) {
+  for (auto& v : out.uv) v.clear();  // capacity and mapped pages kept from the last repeat
+  for (auto& v : out.xyz) v.clear();
+  std::atomic<std::size_t> rays{0};
+  const int S = laser.samples;
+  std::vector<Eigen::Vector3d> dirs(S);
+  for (int i = 0; i < S; ++i) dirs[i] = laser.ray_dir(i);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, traj.frames.size(), 1), [&](const auto& r) {
+    RTCIntersectContext ctx;
+    std::vector<Eigen::Vector3f> hits(S);
+    std::vector<char> hit(S), seen(S);
+    std::vector<Eigen::Vector2d> uv(S);
+    std::vector<ColumnPoint>& points = out.uv.local();
+    std::vector<ColumnPoint3>& points3 = out.xyz.local();
+    std::size_t local = 0;
+    for (std::size_t f = r.begin(); f != r.end(); ++f) {
+      const Eigen::Isometry3d T = traj.frames[f].T_rig_from_table.inverse();
+      const Eigen::Vector3f o = (T * laser.origin_rig - b.centre).cast<float>();
+      rtcInitIntersectContext(&ctx);
+      ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+      for (int base = 0; base < S; base += 16) {
+        alignas(64) RTCRayHit16 rh;
+        alignas(64) int valid[16];
+        for (int k = 0; k < 16; ++k) {
+          const int i = std::min(base + k, S - 1);
+          valid[k] = base + k < S ? -1 : 0;
+          const Eigen::Vector3f d = (T.linear() * dirs[i]).cast<float>();
+          rh.ray.org_x[k] = o.x(); rh.ray.org_y[k] = o.y(); rh.ray.org_z[k] = o.z();
+          rh.ray.dir_x[k] = d.x(); rh.ray.dir_y[k] = d.y(); rh.ray.dir_z[k] = d.z();
+          rh.ray.tnear[k] = 0; rh.ray.tfar[k] = std::numeric_limits<float>::infinity();
+          rh.ray.time[k] = 0; rh.ray.mask[k] = 0xFFFFFFFFu; rh.ray.id[k] = 0; rh.ray.flags[k] = 0;
+          rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+          rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect16(valid, b.scene, &ctx, &rh);
+        for (int k = 0; k < 16 && base + k < S; ++k) {
+          ++local;
+          hit[base + k] = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+          if (hit[base + k]) {
+            const Eigen::Vector3f d(rh.ray.dir_x[k], rh.ray.dir_y[k], rh.ray.dir_z[k]);
+            hits[base + k] = o + rh.ray.tfar[k] * d;
+          }
+        }
+      }
+      for (const auto& cam : cams) {
+        const Eigen::Vector3f c = (T * cam.centre_rig() - b.centre).cast<float>();
+        const Eigen::Isometry3d T_cam_from_local =
+            cam.T_cam_from_rig * traj.frames[f].T_rig_from_table * Eigen::Translation3d(b.centre);
+        rtcInitIntersectContext(&ctx);
+        std::vector<int> idx;
+        for (int i = 0; i < S; ++i) if (hit[i]) idx.push_back(i);
+        for (std::size_t base = 0; base < idx.size(); base += 16) {
+          alignas(64) RTCRay16 ray;
+          alignas(64) int valid[16];
+          for (int k = 0; k < 16; ++k) {
+            const std::size_t j = std::min(base + k, idx.size() - 1);
+            valid[k] = base + k < idx.size() ? -1 : 0;
+            const Eigen::Vector3f p = hits[idx[j]];
+            const Eigen::Vector3f to = c - p;
+            const float dist = to.norm();
+            const Eigen::Vector3f d = to / dist;
+            ray.org_x[k] = p.x(); ray.org_y[k] = p.y(); ray.org_z[k] = p.z();
+            ray.dir_x[k] = d.x(); ray.dir_y[k] = d.y(); ray.dir_z[k] = d.z();
+            ray.tnear[k] = 1e-3f; ray.tfar[k] = dist - 1e-3f;
+            ray.time[k] = 0; ray.mask[k] = 0xFFFFFFFFu; ray.id[k] = 0; ray.flags[k] = 0;
+          }
+          rtcOccluded16(valid, b.scene, &ctx, &ray);
+          local += std::min<std::size_t>(16, idx.size() - base);
+          for (int k = 0; k < 16 && base + k < idx.size(); ++k) {
+            const int i = idx[base + k];
+            const Eigen::Vector3d pc = T_cam_from_local * hits[i].cast<double>();
+            seen[i] = ray.tfar[k] >= 0 && pc.z() > 0;
+            if (seen[i]) uv[i] = Eigen::Vector2d(cam.K.fx_px * pc.x() / pc.z() + cam.K.cx_px, cam.K.fy_px * pc.y() / pc.z() + cam.K.cy_px);
+          }
+        }
+        const double v_lo = cam.roi_first - 0.5, v_hi = cam.roi_first + cam.roi_count - 0.5;
+        // Triangulation (rig frame): P = c + t R (x, y, 1), t = -(n.c + d) / (n.R (x, y, 1)).
+        const Eigen::Matrix3d R = cam.T_cam_from_rig.linear().transpose();
+        const Eigen::Vector3d centre = cam.centre_rig(), n = laser.plane_normal();
+        const double num = -(n.dot(centre) + laser.plane_d());
+        for (int i = 0; i + 1 < S; ++i) {
+          if (!hit[i] || !hit[i + 1] || !seen[i] || !seen[i + 1]) continue;
+          const Eigen::Vector2d a = uv[i], q = uv[i + 1];
+          const double lo = std::max(std::min(a.x(), q.x()), -1.0), hi = std::min(std::max(a.x(), q.x()), double(cam.K.hres));
+          if (!(hi > lo)) continue;
+          const double dv_du = (q.y() - a.y()) / (q.x() - a.x());
+          for (int col = static_cast<int>(std::ceil(lo)); col <= static_cast<int>(std::floor(hi)); ++col) {
+            const double v = a.y() + (col - a.x()) * dv_du;
+            if (!(col >= 0 && col < cam.K.hres && v >= v_lo && v < v_hi)) continue;
+            const ColumnPoint cp{v, col, static_cast<std::int32_t>(f)};
+            if (!triangulate) {
+              points.push_back(cp);
+              continue;
+            }
+            const double x = (col - cam.K.cx_px) / cam.K.fx_px, y = (v - cam.K.cy_px) / cam.K.fy_px;
+            const Eigen::Vector3d dir = R.col(0) * x + R.col(1) * y + R.col(2);
+            const Eigen::Vector3d P = centre + (num / n.dot(dir)) * dir;
+            points3.push_back({cp, P.x(), P.y(), P.z()});
+          }
+        }
+      }
+    }
+    rays += local;
+  });
+  return rays;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -196,8 +335,9 @@ int main(int argc, char** argv) {
   }
   const Bare bare = make_bare(simulator.part_table(), threads);
 
-  std::vector<double> t_bare, t_trace, t_scan, t_scan_nocov, c_bare, c_scan, c_scan_nocov;
-  std::size_t bare_rays = 0, sim_rays = 0, points = 0;
+  std::vector<double> t_bare, t_floor, t_floor3, t_trace, t_scan, t_scan_nocov, c_bare, c_scan, c_scan_nocov;
+  std::size_t bare_rays = 0, floor_rays = 0, floor_points = 0, sim_rays = 0, points = 0;
+  ColumnOut floor_out;
   sim::ScanOptions nocov;
   nocov.coverage = false;
   nocov.clearance = false;
@@ -208,6 +348,13 @@ int main(int argc, char** argv) {
     bare_rays = bare_loop(bare, laser, cams, traj);
     t_bare.push_back(std::chrono::duration<double>(clk::now() - t0).count());
     c_bare.push_back(process_cpu_seconds() - c0);
+    t0 = clk::now();
+    floor_rays = columns_floor_loop(bare, laser, cams, traj, false, floor_out);
+    t_floor.push_back(std::chrono::duration<double>(clk::now() - t0).count());
+    floor_points = floor_out.size();
+    t0 = clk::now();
+    columns_floor_loop(bare, laser, cams, traj, true, floor_out);
+    t_floor3.push_back(std::chrono::duration<double>(clk::now() - t0).count());
     c0 = process_cpu_seconds();
     t0 = clk::now();
     {
@@ -230,6 +377,10 @@ int main(int argc, char** argv) {
   fmt::print("  {:<44} {:>10} {:>12} {:>10} {:>10} {:>10}\n", "", "seconds", "Mrays/s", "ratio", "cpu s", "cpu ratio");
   fmt::print("  {:<44} {:>10.4f} {:>12.2f} {:>10} {:>10.4f} {:>10}\n", "bare Embree loop (16-wide packets)", median(t_bare),
              bare_rate * 1e-6, "1.00", median(c_bare), "1.00");
+  fmt::print("  {:<44} {:>10.4f} {:>12.2f} {:>10.2f}\n", "bare loop + one (u, v) per column (the floor)",
+             median(t_floor), floor_rays / median(t_floor) * 1e-6, floor_rays / median(t_floor) / bare_rate);
+  fmt::print("  {:<44} {:>10.4f} {:>12.2f} {:>10.2f}\n", "  the same + each point triangulated",
+             median(t_floor3), floor_rays / median(t_floor3) * 1e-6, floor_rays / median(t_floor3) / bare_rate);
   fmt::print("  {:<44} {:>10.4f} {:>12.2f} {:>10.2f}\n", "simulator: trace + columns + triangulation",
              median(t_trace), trace_rate * 1e-6, trace_rate / bare_rate);
   fmt::print("  {:<44} {:>10.4f} {:>12.2f} {:>10.2f} {:>10.4f} {:>10.2f}\n", "simulator: whole scan, no coverage/clearance",
@@ -238,7 +389,8 @@ int main(int argc, char** argv) {
   fmt::print("  {:<44} {:>10.4f} {:>12.2f} {:>10.2f} {:>10.4f} {:>10.2f}\n", "simulator: whole scan with all metrics", median(t_scan),
              sim_rays / median(t_scan) * 1e-6, sim_rays / median(t_scan) / bare_rate, median(c_scan),
              median(c_bare) / median(c_scan));
-  fmt::print("  rays: bare {} | simulator {} | points {}\n", bare_rays, sim_rays, points);
+  fmt::print("  rays: bare {} | floor {} | simulator {} | points: floor {}, simulator {}\n", bare_rays, floor_rays, sim_rays,
+             floor_points, points);
   rtcReleaseScene(bare.scene);
   rtcReleaseDevice(bare.device);
   return 0;
