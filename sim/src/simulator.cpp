@@ -663,13 +663,10 @@ ScanResult Simulator::scan(const std::vector<CameraModel>& cameras, const LaserM
         double dz_dv = 0;
         const auto ideal = tri.point(col, best.v, &dz_dv);
         if (!ideal) continue;
-        Observation& o = t.obs.emplace_back();
-        o.frame = frame;
-        o.camera = static_cast<int>(c);
-        o.triangle = best.triangle;
-        o.uv = Eigen::Vector2d(col, best.v);
-        o.ideal_table = T_table_from_rig * *ideal;
-        s.rig.push_back(*ideal);
+        const Eigen::Vector3d& p = *ideal;
+        t.obs.push_back(Observation{frame, static_cast<int>(c), best.triangle, Eigen::Vector2d(col, best.v),
+                                    R_tr * p + T_table_from_rig.translation()});
+        s.rig.push_back(p);
         if (std::isfinite(dz_dv)) t.pz.push_back(std::abs(dz_dv));
       }
       // ps_x: spacing of neighbouring columns in this profile.
