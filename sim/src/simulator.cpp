@@ -14,6 +14,8 @@
 #include <new>
 #include <random>
 
+#include <sys/mman.h>
+
 #include <fmt/format.h>
 #include <tbb/concurrent_queue.h>
 #include <tbb/enumerable_thread_specific.h>
@@ -44,6 +46,24 @@ StorageCache& storage_cache() {
   static StorageCache* cache = new StorageCache;
   return *cache;
 }
+
+// Blocks of 16 MB and more: anonymous memory in whole 2 MB pages, aligned to 2 MB, with
+// MADV_HUGEPAGE, so that the first write faults once per 2 MB instead of once per 4 KB.
+constexpr std::size_t kHugePage = std::size_t{2} << 20;
+void* map_huge(std::size_t bytes, std::size_t& granted_bytes) {
+  const std::size_t size = (bytes + kHugePage - 1) / kHugePage * kHugePage;
+  void* raw = mmap(nullptr, size + kHugePage, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (raw == MAP_FAILED) throw std::bad_alloc();
+  // Trim to a 2 MB-aligned [p, p + size).
+  const auto a = reinterpret_cast<std::uintptr_t>(raw);
+  const std::uintptr_t p = (a + kHugePage - 1) / kHugePage * kHugePage;
+  if (p > a) munmap(raw, p - a);
+  if (const std::size_t tail = a + size + kHugePage - (p + size)) munmap(reinterpret_cast<void*>(p + size), tail);
+  madvise(reinterpret_cast<void*>(p), size, MADV_HUGEPAGE);  // advice only: 4 KB pages where it is not taken
+  granted_bytes = size;
+  return reinterpret_cast<void*>(p);
+}
+void unmap_huge(void* p, std::size_t bytes) noexcept { munmap(p, bytes); }
 }  // namespace
 
 void* detail::scan_storage_allocate(std::size_t bytes, std::size_t& granted_bytes) {
@@ -63,6 +83,7 @@ void* detail::scan_storage_allocate(std::size_t bytes, std::size_t& granted_byte
     }
   }
   granted_bytes = bytes;
+  if (bytes >= StorageCache::kMinBytes) return map_huge(bytes, granted_bytes);
   return ::operator new(bytes, std::align_val_t{64});
 }
 
@@ -79,7 +100,9 @@ void detail::scan_storage_release(void* p, std::size_t bytes) noexcept {
       std::swap(slot->second, bytes);
     }
   }
-  if (p) ::operator delete(p, std::align_val_t{64});  // unsized: clang before 19 declares no sized aligned delete by default
+  if (!p) return;
+  if (bytes >= StorageCache::kMinBytes) unmap_huge(p, bytes);
+  else ::operator delete(p, std::align_val_t{64});  // unsized: clang before 19 declares no sized aligned delete by default
 }
 
 namespace {
