@@ -25,6 +25,7 @@
 #include "lts/sim/output.hpp"
 #include "lts/sim/scene.hpp"
 #include "lts/sim/simulator.hpp"
+#include "huge_pages.hpp"
 
 namespace fs = std::filesystem;
 using namespace lts;
@@ -320,6 +321,7 @@ int run(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  lts::apps::restart_with_huge_pages(argv);
   try {
     return run(argc, argv);
   } catch (const optimize::RequestError& e) {

@@ -23,6 +23,7 @@
 #include "lts/sim/scene.hpp"
 #include "lts/sim/simulator.hpp"
 #include "lts/sim/uncertainty.hpp"
+#include "huge_pages.hpp"
 
 namespace {
 
@@ -348,6 +349,7 @@ int run(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  lts::apps::restart_with_huge_pages(argv);
   try {
     return run(argc, argv);
   } catch (const lts::sim::InputError& e) {
