@@ -97,6 +97,73 @@ Bare make_bare(const sim::Mesh& table_mesh, int threads) {
   return b;
 }
 
+// One frame's laser fan from o (local frame) in 16-wide packets: hit[i] and, where hit, hits[i]
+// (local frame, float). Returns the rays traced.
+inline std::size_t laser_packets(const Bare& b, const Eigen::Isometry3d& T, const Eigen::Vector3f& o,
+                                 const std::vector<Eigen::Vector3d>& dirs, RTCIntersectContext& ctx,
+                                 std::vector<Eigen::Vector3f>& hits, std::vector<char>& hit) {
+  const int S = static_cast<int>(dirs.size());
+  std::size_t rays = 0;
+  rtcInitIntersectContext(&ctx);
+  ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  for (int base = 0; base < S; base += 16) {
+    alignas(64) RTCRayHit16 rh;
+    alignas(64) int valid[16];
+    for (int k = 0; k < 16; ++k) {
+      const int i = std::min(base + k, S - 1);
+      valid[k] = base + k < S ? -1 : 0;
+      const Eigen::Vector3f d = (T.linear() * dirs[i]).cast<float>();
+      rh.ray.org_x[k] = o.x(); rh.ray.org_y[k] = o.y(); rh.ray.org_z[k] = o.z();
+      rh.ray.dir_x[k] = d.x(); rh.ray.dir_y[k] = d.y(); rh.ray.dir_z[k] = d.z();
+      rh.ray.tnear[k] = 0; rh.ray.tfar[k] = std::numeric_limits<float>::infinity();
+      rh.ray.time[k] = 0; rh.ray.mask[k] = 0xFFFFFFFFu; rh.ray.id[k] = 0; rh.ray.flags[k] = 0;
+      rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+      rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+    }
+    rtcIntersect16(valid, b.scene, &ctx, &rh);
+    for (int k = 0; k < 16 && base + k < S; ++k) {
+      ++rays;
+      hit[base + k] = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+      if (hit[base + k]) {
+        const Eigen::Vector3f d(rh.ray.dir_x[k], rh.ray.dir_y[k], rh.ray.dir_z[k]);
+        hits[base + k] = o + rh.ray.tfar[k] * d;
+      }
+    }
+  }
+  return rays;
+}
+
+// One shadow ray per hit towards the camera centre c (local frame), 16 to a packet; after each
+// packet, on_packet(base, ray) sees the results of the hits idx[base..base + 15]. Returns the rays.
+template <class OnPacket>
+std::size_t shadow_packets(const Bare& b, const Eigen::Vector3f& c, const std::vector<char>& hit, RTCIntersectContext& ctx,
+                           const std::vector<Eigen::Vector3f>& hits, std::vector<int>& idx, OnPacket&& on_packet) {
+  std::size_t rays = 0;
+  rtcInitIntersectContext(&ctx);
+  idx.clear();
+  for (int i = 0; i < static_cast<int>(hit.size()); ++i) if (hit[i]) idx.push_back(i);
+  for (std::size_t base = 0; base < idx.size(); base += 16) {
+    alignas(64) RTCRay16 ray;
+    alignas(64) int valid[16];
+    for (int k = 0; k < 16; ++k) {
+      const std::size_t j = std::min(base + k, idx.size() - 1);
+      valid[k] = base + k < idx.size() ? -1 : 0;
+      const Eigen::Vector3f p = hits[idx[j]];
+      const Eigen::Vector3f to = c - p;
+      const float dist = to.norm();
+      const Eigen::Vector3f d = to / dist;
+      ray.org_x[k] = p.x(); ray.org_y[k] = p.y(); ray.org_z[k] = p.z();
+      ray.dir_x[k] = d.x(); ray.dir_y[k] = d.y(); ray.dir_z[k] = d.z();
+      ray.tnear[k] = 1e-3f; ray.tfar[k] = dist - 1e-3f;
+      ray.time[k] = 0; ray.mask[k] = 0xFFFFFFFFu; ray.id[k] = 0; ray.flags[k] = 0;
+    }
+    rtcOccluded16(valid, b.scene, &ctx, &ray);
+    rays += std::min<std::size_t>(16, idx.size() - base);
+    on_packet(base, ray);
+  }
+  return rays;
+}
+
 // The bare loop: returns the number of rays traced.
 std::size_t bare_loop(const Bare& b, const sim::LaserModel& laser, const std::vector<sim::CameraModel>& cams,
                       const sim::Trajectory& traj) {
@@ -108,59 +175,15 @@ std::size_t bare_loop(const Bare& b, const sim::LaserModel& laser, const std::ve
     RTCIntersectContext ctx;
     std::vector<Eigen::Vector3f> hits(S);
     std::vector<char> hit(S);
+    std::vector<int> idx;
     std::size_t local = 0;
     for (std::size_t f = r.begin(); f != r.end(); ++f) {
       const Eigen::Isometry3d T = traj.frames[f].T_rig_from_table.inverse();
       const Eigen::Vector3f o = (T * laser.origin_rig - b.centre).cast<float>();
-      rtcInitIntersectContext(&ctx);
-      ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-      for (int base = 0; base < S; base += 16) {
-        alignas(64) RTCRayHit16 rh;
-        alignas(64) int valid[16];
-        for (int k = 0; k < 16; ++k) {
-          const int i = std::min(base + k, S - 1);
-          valid[k] = base + k < S ? -1 : 0;
-          const Eigen::Vector3f d = (T.linear() * dirs[i]).cast<float>();
-          rh.ray.org_x[k] = o.x(); rh.ray.org_y[k] = o.y(); rh.ray.org_z[k] = o.z();
-          rh.ray.dir_x[k] = d.x(); rh.ray.dir_y[k] = d.y(); rh.ray.dir_z[k] = d.z();
-          rh.ray.tnear[k] = 0; rh.ray.tfar[k] = std::numeric_limits<float>::infinity();
-          rh.ray.time[k] = 0; rh.ray.mask[k] = 0xFFFFFFFFu; rh.ray.id[k] = 0; rh.ray.flags[k] = 0;
-          rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-          rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-        }
-        rtcIntersect16(valid, b.scene, &ctx, &rh);
-        for (int k = 0; k < 16 && base + k < S; ++k) {
-          ++local;
-          hit[base + k] = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-          if (hit[base + k]) {
-            const Eigen::Vector3f d(rh.ray.dir_x[k], rh.ray.dir_y[k], rh.ray.dir_z[k]);
-            hits[base + k] = o + rh.ray.tfar[k] * d;
-          }
-        }
-      }
+      local += laser_packets(b, T, o, dirs, ctx, hits, hit);
       for (const auto& cam : cams) {
         const Eigen::Vector3f c = (T * cam.centre_rig() - b.centre).cast<float>();
-        rtcInitIntersectContext(&ctx);
-        std::vector<int> idx;
-        for (int i = 0; i < S; ++i) if (hit[i]) idx.push_back(i);
-        for (std::size_t base = 0; base < idx.size(); base += 16) {
-          alignas(64) RTCRay16 ray;
-          alignas(64) int valid[16];
-          for (int k = 0; k < 16; ++k) {
-            const std::size_t j = std::min(base + k, idx.size() - 1);
-            valid[k] = base + k < idx.size() ? -1 : 0;
-            const Eigen::Vector3f p = hits[idx[j]];
-            const Eigen::Vector3f to = c - p;
-            const float dist = to.norm();
-            const Eigen::Vector3f d = to / dist;
-            ray.org_x[k] = p.x(); ray.org_y[k] = p.y(); ray.org_z[k] = p.z();
-            ray.dir_x[k] = d.x(); ray.dir_y[k] = d.y(); ray.dir_z[k] = d.z();
-            ray.tnear[k] = 1e-3f; ray.tfar[k] = dist - 1e-3f;
-            ray.time[k] = 0; ray.mask[k] = 0xFFFFFFFFu; ray.id[k] = 0; ray.flags[k] = 0;
-          }
-          rtcOccluded16(valid, b.scene, &ctx, &ray);
-          local += std::min<std::size_t>(16, idx.size() - base);
-        }
+        local += shadow_packets(b, c, hit, ctx, hits, idx, [](std::size_t, const RTCRay16&) {});
       }
     }
     rays += local;
@@ -207,69 +230,26 @@ std::size_t columns_floor_loop(const Bare& b, const sim::LaserModel& laser, cons
     std::vector<Eigen::Vector3f> hits(S);
     std::vector<char> hit(S), seen(S);
     std::vector<Eigen::Vector2d> uv(S);
+    std::vector<int> idx;
     std::vector<ColumnPoint>& points = out.uv.local();
     std::vector<ColumnPoint3>& points3 = out.xyz.local();
     std::size_t local = 0;
     for (std::size_t f = r.begin(); f != r.end(); ++f) {
       const Eigen::Isometry3d T = traj.frames[f].T_rig_from_table.inverse();
       const Eigen::Vector3f o = (T * laser.origin_rig - b.centre).cast<float>();
-      rtcInitIntersectContext(&ctx);
-      ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-      for (int base = 0; base < S; base += 16) {
-        alignas(64) RTCRayHit16 rh;
-        alignas(64) int valid[16];
-        for (int k = 0; k < 16; ++k) {
-          const int i = std::min(base + k, S - 1);
-          valid[k] = base + k < S ? -1 : 0;
-          const Eigen::Vector3f d = (T.linear() * dirs[i]).cast<float>();
-          rh.ray.org_x[k] = o.x(); rh.ray.org_y[k] = o.y(); rh.ray.org_z[k] = o.z();
-          rh.ray.dir_x[k] = d.x(); rh.ray.dir_y[k] = d.y(); rh.ray.dir_z[k] = d.z();
-          rh.ray.tnear[k] = 0; rh.ray.tfar[k] = std::numeric_limits<float>::infinity();
-          rh.ray.time[k] = 0; rh.ray.mask[k] = 0xFFFFFFFFu; rh.ray.id[k] = 0; rh.ray.flags[k] = 0;
-          rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-          rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-        }
-        rtcIntersect16(valid, b.scene, &ctx, &rh);
-        for (int k = 0; k < 16 && base + k < S; ++k) {
-          ++local;
-          hit[base + k] = rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-          if (hit[base + k]) {
-            const Eigen::Vector3f d(rh.ray.dir_x[k], rh.ray.dir_y[k], rh.ray.dir_z[k]);
-            hits[base + k] = o + rh.ray.tfar[k] * d;
-          }
-        }
-      }
+      local += laser_packets(b, T, o, dirs, ctx, hits, hit);
       for (const auto& cam : cams) {
         const Eigen::Vector3f c = (T * cam.centre_rig() - b.centre).cast<float>();
         const Eigen::Isometry3d T_cam_from_local =
             cam.T_cam_from_rig * traj.frames[f].T_rig_from_table * Eigen::Translation3d(b.centre);
-        rtcInitIntersectContext(&ctx);
-        std::vector<int> idx;
-        for (int i = 0; i < S; ++i) if (hit[i]) idx.push_back(i);
-        for (std::size_t base = 0; base < idx.size(); base += 16) {
-          alignas(64) RTCRay16 ray;
-          alignas(64) int valid[16];
-          for (int k = 0; k < 16; ++k) {
-            const std::size_t j = std::min(base + k, idx.size() - 1);
-            valid[k] = base + k < idx.size() ? -1 : 0;
-            const Eigen::Vector3f p = hits[idx[j]];
-            const Eigen::Vector3f to = c - p;
-            const float dist = to.norm();
-            const Eigen::Vector3f d = to / dist;
-            ray.org_x[k] = p.x(); ray.org_y[k] = p.y(); ray.org_z[k] = p.z();
-            ray.dir_x[k] = d.x(); ray.dir_y[k] = d.y(); ray.dir_z[k] = d.z();
-            ray.tnear[k] = 1e-3f; ray.tfar[k] = dist - 1e-3f;
-            ray.time[k] = 0; ray.mask[k] = 0xFFFFFFFFu; ray.id[k] = 0; ray.flags[k] = 0;
-          }
-          rtcOccluded16(valid, b.scene, &ctx, &ray);
-          local += std::min<std::size_t>(16, idx.size() - base);
+        local += shadow_packets(b, c, hit, ctx, hits, idx, [&](std::size_t base, const RTCRay16& ray) {
           for (int k = 0; k < 16 && base + k < idx.size(); ++k) {
             const int i = idx[base + k];
             const Eigen::Vector3d pc = T_cam_from_local * hits[i].cast<double>();
             seen[i] = ray.tfar[k] >= 0 && pc.z() > 0;
             if (seen[i]) uv[i] = Eigen::Vector2d(cam.K.fx_px * pc.x() / pc.z() + cam.K.cx_px, cam.K.fy_px * pc.y() / pc.z() + cam.K.cy_px);
           }
-        }
+        });
         const double v_lo = cam.roi_first - 0.5, v_hi = cam.roi_first + cam.roi_count - 0.5;
         // Triangulation (rig frame): P = c + t R (x, y, 1), t = -(n.c + d) / (n.R (x, y, 1)).
         const Eigen::Matrix3d R = cam.T_cam_from_rig.linear().transpose();
