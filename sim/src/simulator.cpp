@@ -205,13 +205,13 @@ class PointGrid {
   std::vector<Run> runs_;
 };
 
-// A mesh's vertices in spatially coherent clusters (Morton order, 1024 to a cluster), each with
-// its bounding sphere: the clearance search skips a cluster whose sphere cannot come closer to a
+// A mesh's vertices in spatially coherent clusters (Morton order, 64 to a cluster), each with its
+// bounding sphere: the clearance search skips a cluster whose sphere cannot come closer to a
 // housing than the best distance found (the box distance is 1-Lipschitz, so the sphere's bound
 // holds for every vertex inside), and stays exact.
 class VertexClusters {
  public:
-  static constexpr std::size_t kSize = 1024;
+  static constexpr std::size_t kSize = 64;
   explicit VertexClusters(const std::vector<Eigen::Vector3d>& v) {
     Eigen::AlignedBox3d box;
     for (const auto& p : v) box.extend(p);
