@@ -97,6 +97,13 @@ Bare make_bare(const sim::Mesh& table_mesh, int threads) {
   return b;
 }
 
+// The fan's ray directions in the rig frame, one per laser sample.
+std::vector<Eigen::Vector3d> fan_dirs(const sim::LaserModel& laser) {
+  std::vector<Eigen::Vector3d> dirs(laser.samples);
+  for (int i = 0; i < laser.samples; ++i) dirs[i] = laser.ray_dir(i);
+  return dirs;
+}
+
 // One frame's laser fan from o (local frame) in 16-wide packets: hit[i] and, where hit, hits[i]
 // (local frame, float). Returns the rays traced.
 inline std::size_t laser_packets(const Bare& b, const Eigen::Isometry3d& T, const Eigen::Vector3f& o,
@@ -168,9 +175,8 @@ std::size_t shadow_packets(const Bare& b, const Eigen::Vector3f& c, const std::v
 std::size_t bare_loop(const Bare& b, const sim::LaserModel& laser, const std::vector<sim::CameraModel>& cams,
                       const sim::Trajectory& traj) {
   std::atomic<std::size_t> rays{0};
+  const std::vector<Eigen::Vector3d> dirs = fan_dirs(laser);
   const int S = laser.samples;
-  std::vector<Eigen::Vector3d> dirs(S);
-  for (int i = 0; i < S; ++i) dirs[i] = laser.ray_dir(i);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, traj.frames.size(), 1), [&](const auto& r) {
     RTCIntersectContext ctx;
     std::vector<Eigen::Vector3f> hits(S);
@@ -222,9 +228,8 @@ std::size_t columns_floor_loop(const Bare& b, const sim::LaserModel& laser, cons
   for (auto& v : out.uv) v.clear();  // capacity and mapped pages kept from the last repeat
   for (auto& v : out.xyz) v.clear();
   std::atomic<std::size_t> rays{0};
+  const std::vector<Eigen::Vector3d> dirs = fan_dirs(laser);
   const int S = laser.samples;
-  std::vector<Eigen::Vector3d> dirs(S);
-  for (int i = 0; i < S; ++i) dirs[i] = laser.ray_dir(i);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, traj.frames.size(), 1), [&](const auto& r) {
     RTCIntersectContext ctx;
     std::vector<Eigen::Vector3f> hits(S);

@@ -63,7 +63,6 @@ void* map_huge(std::size_t bytes, std::size_t& granted_bytes) {
   granted_bytes = size;
   return reinterpret_cast<void*>(p);
 }
-void unmap_huge(void* p, std::size_t bytes) noexcept { munmap(p, bytes); }
 }  // namespace
 
 void* detail::scan_storage_allocate(std::size_t bytes, std::size_t& granted_bytes) {
@@ -82,8 +81,8 @@ void* detail::scan_storage_allocate(std::size_t bytes, std::size_t& granted_byte
       return p;
     }
   }
-  granted_bytes = bytes;
   if (bytes >= StorageCache::kMinBytes) return map_huge(bytes, granted_bytes);
+  granted_bytes = bytes;
   return ::operator new(bytes, std::align_val_t{64});
 }
 
@@ -101,7 +100,7 @@ void detail::scan_storage_release(void* p, std::size_t bytes) noexcept {
     }
   }
   if (!p) return;
-  if (bytes >= StorageCache::kMinBytes) unmap_huge(p, bytes);
+  if (bytes >= StorageCache::kMinBytes) munmap(p, bytes);  // a map_huge block: `bytes` is its whole size
   else ::operator delete(p, std::align_val_t{64});  // unsized: clang before 19 declares no sized aligned delete by default
 }
 
