@@ -242,13 +242,14 @@ void fill(Job& job) {
 
 double cycle(const Candidate& c) { return c.verified ? c.verified->cycle_time_s : c.estimate.cycle_time_s; }
 
-// rank: the feasible in objective order, at most per_camera per camera model and --top rows; the
-// infeasible counted in the dropped table by the constraint they missed.
+// rank: the feasible in objective order, those whose stripe noise stays within pz before those
+// whose noise exceeds it, at most per_camera per camera model and --top rows; the infeasible
+// counted in the dropped table by the constraint they missed.
 void rank(Job& job) {
   const DesignRequest& q = job.q;
   std::vector<Candidate>& feasible = job.feasible;
   std::stable_sort(feasible.begin(), feasible.end(), [&](const Candidate& a, const Candidate& b) {
-    return better(q.objective, cycle(a), a.price_eur, cycle(b), b.price_eur);
+    return ranks_before(a, b, q);
   });
   for (const Candidate& c : job.infeasible)
     ++job.report.dropped[std::string(c.verified ? "verified: " : "search: ") + constraint_kind(c.violation)];
@@ -396,6 +397,16 @@ DesignReport run_design(const sim::Mesh& part_cad, const catalog::Catalog& devic
   progress(1.0, "done");
   report.seconds = seconds_since(t0);
   return report;
+}
+
+bool noise_above_pz(const Candidate& c, const DesignRequest& q) {
+  return c.stripe.sigma_z_mm > q.pz_mm * (1 + sim::kRequirementTolerance);
+}
+
+bool ranks_before(const Candidate& a, const Candidate& b, const DesignRequest& q) {
+  const bool na = noise_above_pz(a, q), nb = noise_above_pz(b, q);
+  if (na != nb) return nb;
+  return better(q.objective, cycle(a), a.price_eur, cycle(b), b.price_eur);
 }
 
 }  // namespace lts::optimize

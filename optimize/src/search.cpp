@@ -58,7 +58,10 @@ SearchBox search_box(const Pair& pair, const Sizing& sizing, const PartInfo& par
   const double d_pz = calc::standoff_for_field_mm(request.pz_mm * std::sin(request.tilt_max_deg * kDeg),
                                                   pitch_v_mm(pair) * v_step_px(pair), pair.lens->f_mm);
   b.lo[0] = std::max({pair.lens->mod_mm, d_fov / std::sqrt(request.fov_margin), request.standoff_min_mm});
-  b.hi[0] = std::max(b.lo[0] * 1.001, std::min({d_pz, 1.6 * d_fov, request.standoff_max_mm}));
+  // The box never leaves --standoff-max: the sizing keeps its standoff d <= standoff_max, so lo <=
+  // standoff_max, and a box squeezed against the bound is narrow rather than beyond it.
+  b.hi[0] = std::min(request.standoff_max_mm, std::max(b.lo[0] * 1.001, std::min(d_pz, 1.6 * d_fov)));
+  b.lo[0] = std::min(b.lo[0], b.hi[0]);
   b.lo[1] = request.tilt_min_deg;
   b.hi[1] = request.tilt_max_deg;
   const int vres = pair.camera->vres;

@@ -166,6 +166,16 @@ TEST_CASE("station limits: --tilt-max bounds the sizing and the search, --stando
   CHECK(steep.best_ps_z_mm == doctest::Approx(0.0875).epsilon(1e-9).scale(0));
   CHECK(steep.detail.find("at --tilt-max 30 deg") != std::string::npos);
   q.tilt_max_deg = 40;
+  // --standoff-min = --standoff-max = the sizing's standoff: the search box is that one standoff,
+  // not the 0.1 % above it it used to open (a nearest miss then reported 1001 mm at --standoff-max
+  // 1000).
+  q.standoff_min_mm = q.standoff_max_mm = sz.design->standoff_mm;
+  const optimize::Sizing pinned = optimize::size_pair(pair, nullptr, nullptr, placed.part, q);
+  REQUIRE(pinned.design);
+  const optimize::SearchBox box = optimize::search_box(pair, pinned, placed.part, q);
+  CHECK(box.hi[0] == q.standoff_max_mm);
+  CHECK(box.lo[0] == q.standoff_max_mm);
+  q.standoff_min_mm = 50;
   q.standoff_max_mm = 120;
   const optimize::Sizing far = optimize::size_pair(pair, nullptr, nullptr, placed.part, q);
   CHECK_FALSE(far.design);
@@ -414,4 +424,37 @@ TEST_CASE("refine_pair: a 3D camera's sub-pixel step sets the tilt NLopt searche
   CAPTURE(c.violation);
   CHECK(c.feasible);
   CHECK(c.design.tilt_deg == doctest::Approx(10).epsilon(1e-6).scale(0));
+}
+
+TEST_CASE("ranking: a design whose stripe noise exceeds pz ranks after one within pz, then by cycle time") {
+  // The blade's two fastest verified designs at --pz 0.02 (lts-design --part examples/blade.obj
+  // --pz 0.02): the Ranger3-60 with a 75 mm lens at 1000 mm and 13.8 deg, cycle 0.150 s, speckle
+  // sigma_z 0.0878 mm, four times pz; the Ranger E55 with a 16 mm lens at 287.5 mm, cycle 0.155 s,
+  // speckle 0.0165 mm. The slower one measures to pz; the faster one's noise undoes it.
+  optimize::DesignRequest q;
+  q.pz_mm = 0.02;
+  optimize::Candidate far, near;
+  far.estimate.cycle_time_s = 0.150;
+  far.stripe.sigma_z_mm = 0.0878;
+  near.estimate.cycle_time_s = 0.155;
+  near.stripe.sigma_z_mm = 0.0165;
+  CHECK(optimize::noise_above_pz(far, q));
+  CHECK_FALSE(optimize::noise_above_pz(near, q));
+  CHECK(optimize::ranks_before(near, far, q));
+  CHECK_FALSE(optimize::ranks_before(far, near, q));
+  // Both within a coarser pz (0.1 mm): cycle time alone, the faster first.
+  q.pz_mm = 0.1;
+  CHECK(optimize::ranks_before(far, near, q));
+  CHECK_FALSE(optimize::ranks_before(near, far, q));
+  // Both above pz: cycle time again.
+  q.pz_mm = 0.01;
+  CHECK(optimize::ranks_before(far, near, q));
+  // At pz exactly (within the requirements' tolerance) a design is within.
+  q.pz_mm = 0.0165;
+  CHECK_FALSE(optimize::noise_above_pz(near, q));
+  // The verified cycle time is the one ranked when there is one.
+  q.pz_mm = 0.1;
+  far.verified = optimize::Performance{};
+  far.verified->cycle_time_s = 0.2;
+  CHECK(optimize::ranks_before(near, far, q));
 }
