@@ -339,7 +339,7 @@ void define_request_options(CLI::App& app, Options& o) {
   app.add_option("--axis", o.axis, "linear axis ID (default: each linear/conveyor axis, the best per pair)");
   app.add_option("--orient", o.orient, "part on the table: auto (narrower side along the laser line) | as-is | rotate")
       ->check(CLI::IsMember({"auto", "as-is", "rotate"}));
-  app.add_option("--objective", o.objective, "time (cycle time) | price (catalogue prices, then time); either way, designs whose speckle or peak sigma_z exceeds pz rank after those within it")
+  app.add_option("--objective", o.objective, "time (cycle time) | price (catalogue prices, then time); either way, designs whose speckle or peak sigma_z exceeds pz rank after those within it, by that sigma_z")
       ->check(CLI::IsMember({"time", "price"}));
   app.add_option("--top", o.top, "rows of the ranked table (default 10)")->check(CLI::Range(1, 1000));
   app.add_option("--seed", o.seed, "seed (NLopt, scene noise); the same seed gives the same ranking");

@@ -406,6 +406,7 @@ bool noise_above_pz(const Candidate& c, const DesignRequest& q) {
 bool ranks_before(const Candidate& a, const Candidate& b, const DesignRequest& q) {
   const bool na = noise_above_pz(a, q), nb = noise_above_pz(b, q);
   if (na != nb) return nb;
+  if (na && a.stripe.sigma_z_mm != b.stripe.sigma_z_mm) return a.stripe.sigma_z_mm < b.stripe.sigma_z_mm;
   return better(q.objective, cycle(a), a.price_eur, cycle(b), b.price_eur);
 }
 

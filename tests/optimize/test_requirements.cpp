@@ -446,9 +446,14 @@ TEST_CASE("ranking: a design whose stripe noise exceeds pz ranks after one withi
   q.pz_mm = 0.1;
   CHECK(optimize::ranks_before(far, near, q));
   CHECK_FALSE(optimize::ranks_before(near, far, q));
-  // Both above pz: cycle time again.
+  // Both above pz: the smaller noise first, the nearest to what was asked (the slower one here).
   q.pz_mm = 0.01;
+  CHECK(optimize::ranks_before(near, far, q));
+  CHECK_FALSE(optimize::ranks_before(far, near, q));
+  // ... and the same noise: cycle time.
+  far.stripe.sigma_z_mm = near.stripe.sigma_z_mm;
   CHECK(optimize::ranks_before(far, near, q));
+  far.stripe.sigma_z_mm = 0.0878;
   // At pz exactly (within the requirements' tolerance) a design is within.
   q.pz_mm = 0.0165;
   CHECK_FALSE(optimize::noise_above_pz(near, q));
