@@ -21,7 +21,8 @@ constexpr double kTableRounding = 0.01;
 
 // Reads one [[camera]] / [[lens]] / ... table on the shared checked reader (lts::TomlTable, which
 // knows each value's line and which keys were consumed, so that any other key is reported as
-// unknown); the catalogue's wording of its messages is here.
+// unknown, and checks numbers and integers against their ranges; the scene's reader is on it
+// too); the catalogue's wording of its messages is here.
 class Entry {
  public:
   Entry(const toml::table& table, std::string file, std::string kind, std::size_t index)
@@ -79,12 +80,12 @@ class Entry {
                                std::string_view unit) {
     const toml::node* n = node(key, required);
     if (!n) return std::nullopt;
+    double v = 0;
+    const TomlTable::Check check = TomlTable::number(*n, lo, lo_open, hi, v);
+    if (check == TomlTable::Check::ok) return v;
     const std::string want = describe(lo, lo_open, hi, unit);
-    if (!n->is_number()) fail(n, fmt::format("key '{}' must be {}, got {}", key, want, type_name(*n)));
-    const double v = *n->value<double>();
-    const bool in = std::isfinite(v) && (lo_open ? v > lo : v >= lo) && v <= hi;
-    if (!in) fail(n, fmt::format("key '{}' must be {}, got {}", key, want, v));
-    return v;
+    if (check == TomlTable::Check::wrong_type) fail(n, fmt::format("key '{}' must be {}, got {}", key, want, type_name(*n)));
+    fail(n, fmt::format("key '{}' must be {}, got {}", key, want, v));
   }
   double required_number(std::string_view key, double lo, bool lo_open, double hi, std::string_view unit) {
     return *number(key, true, lo, lo_open, hi, unit);
@@ -92,11 +93,12 @@ class Entry {
 
   int integer(std::string_view key, std::int64_t lo, std::int64_t hi, std::string_view unit) {
     const toml::node* n = node(key, true);
+    std::int64_t v = 0;
+    const TomlTable::Check check = TomlTable::integer(*n, lo, hi, v);
+    if (check == TomlTable::Check::ok) return static_cast<int>(v);
     const std::string want = fmt::format("an integer in [{}, {}]{}{}", lo, hi, unit.empty() ? "" : " ", unit);
-    if (!n->is_integer()) fail(n, fmt::format("key '{}' must be {}, got {}", key, want, type_name(*n)));
-    const std::int64_t v = *n->value<std::int64_t>();
-    if (v < lo || v > hi) fail(n, fmt::format("key '{}' must be {}, got {}", key, want, v));
-    return static_cast<int>(v);
+    if (check == TomlTable::Check::wrong_type) fail(n, fmt::format("key '{}' must be {}, got {}", key, want, type_name(*n)));
+    fail(n, fmt::format("key '{}' must be {}, got {}", key, want, v));
   }
 
   std::optional<std::string> optional_string(std::string_view key) {
@@ -186,12 +188,12 @@ class Entry {
 
   double checked_number(std::string_view key, const toml::node& v, double lo, bool lo_open, double hi,
                         std::string_view unit) const {
+    double x = 0;
+    const TomlTable::Check check = TomlTable::number(v, lo, lo_open, hi, x);
+    if (check == TomlTable::Check::ok) return x;
     const std::string want = describe(lo, lo_open, hi, unit);
-    if (!v.is_number()) fail(&v, fmt::format("key '{}' must hold {}, got {}", key, want, type_name(v)));
-    const double x = *v.value<double>();
-    const bool in = std::isfinite(x) && (lo_open ? x > lo : x >= lo) && x <= hi;
-    if (!in) fail(&v, fmt::format("key '{}' must hold {}, got {}", key, want, x));
-    return x;
+    if (check == TomlTable::Check::wrong_type) fail(&v, fmt::format("key '{}' must hold {}, got {}", key, want, type_name(v)));
+    fail(&v, fmt::format("key '{}' must hold {}, got {}", key, want, x));
   }
 
  private:
@@ -208,17 +210,7 @@ class Entry {
     if (!unit.empty()) s += fmt::format(" ({})", unit);
     return s;
   }
-  static std::string type_name(const toml::node& n) {
-    switch (n.type()) {
-      case toml::node_type::string: return "a string";
-      case toml::node_type::integer: return "an integer";
-      case toml::node_type::floating_point: return "a float";
-      case toml::node_type::boolean: return "a boolean";
-      case toml::node_type::array: return "an array";
-      case toml::node_type::table: return "a table";
-      default: return "a date/time";
-    }
-  }
+  static std::string type_name(const toml::node& n) { return TomlTable::type_name(n); }
 
   TomlTable table_;
   std::string kind_;

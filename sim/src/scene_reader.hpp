@@ -1,11 +1,12 @@
 #pragma once
-// The checked TOML reader the scene's section readers share (scene.cpp), private to lts_sim: a
-// section's keys taken one by one, each value checked (type, range), errors naming file:line,
-// and the keys nobody took refused (Section::finish).
+// The scene's wording on the checked TOML reader (lts::TomlTable, lts/catalog/toml_reader.hpp,
+// which the catalogue's loader reads its files on too), private to lts_sim: a section's keys
+// taken one by one, each value checked (type, range), errors naming file:line, and the first key
+// in the file nobody took refused (Section::finish).
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <optional>
-#include <set>
 #include <string>
 #include <vector>
 
@@ -13,6 +14,7 @@
 #include <fmt/format.h>
 #include <toml++/toml.h>
 
+#include "lts/catalog/toml_reader.hpp"
 #include "lts/sim/scene.hpp"
 
 namespace lts::sim::detail {
@@ -22,9 +24,7 @@ struct Ctx {
   std::filesystem::path dir;
 
   [[noreturn]] void fail(const toml::node* node, const std::string& msg) const {
-    if (node && node->source().begin.line > 0)
-      throw InputError(fmt::format("{}:{}: {}", file, node->source().begin.line, msg));
-    throw InputError(fmt::format("{}: {}", file, msg));
+    throw InputError(TomlTable::where(file, node) + msg);
   }
 };
 
@@ -32,14 +32,11 @@ struct Ctx {
 class Section {
  public:
   Section(const Ctx& ctx, const toml::table& table, std::string name)
-      : ctx_(ctx), table_(table), name_(std::move(name)) {}
+      : ctx_(ctx), table_(table, ctx.file), name_(std::move(name)) {}
 
-  const toml::node* find(const char* key) {
-    taken_.insert(key);
-    return table_.get(key);
-  }
+  const toml::node* find(const char* key) { return table_.take(key); }
   [[noreturn]] void fail(const toml::node* node, const std::string& what) const {
-    ctx_.fail(node ? node : &table_, fmt::format("[{}] {}", name_, what));
+    ctx_.fail(node ? node : &table_.table(), fmt::format("[{}] {}", name_, what));
   }
 
   double number(const char* key, double fallback, double lo = -INFINITY, double hi = INFINITY,
@@ -55,26 +52,26 @@ class Section {
   }
   double check_number(const toml::node* n, const std::string& key, double lo, double hi,
                       bool lo_open) const {
-    double v;
-    if (auto f = n->as_floating_point()) v = f->get();
-    else if (auto i = n->as_integer()) v = static_cast<double>(i->get());
-    else fail(n, fmt::format("'{}' must be a number", key));
-    if (!std::isfinite(v)) fail(n, fmt::format("'{}' must be finite", key));
-    if (v < lo || v > hi || (lo_open && v == lo)) {
-      if (lo_open && hi == INFINITY) fail(n, fmt::format("'{}' must be > {} (got {})", key, lo, v));
-      if (hi == INFINITY) fail(n, fmt::format("'{}' must be >= {} (got {})", key, lo, v));
-      fail(n, fmt::format("'{}' must be in [{}, {}] (got {})", key, lo, hi, v));
+    double v = 0;
+    switch (TomlTable::number(*n, lo, lo_open, hi, v)) {
+      case TomlTable::Check::ok: return v;
+      case TomlTable::Check::wrong_type: fail(n, fmt::format("'{}' must be a number", key));
+      case TomlTable::Check::not_finite: fail(n, fmt::format("'{}' must be finite", key));
+      case TomlTable::Check::out_of_range: break;
     }
-    return v;
+    if (lo_open && hi == INFINITY) fail(n, fmt::format("'{}' must be > {} (got {})", key, lo, v));
+    if (hi == INFINITY) fail(n, fmt::format("'{}' must be >= {} (got {})", key, lo, v));
+    fail(n, fmt::format("'{}' must be in [{}, {}] (got {})", key, lo, hi, v));
   }
   int integer(const char* key, int fallback, int lo, int hi) {
     const toml::node* n = find(key);
     if (!n) return fallback;
-    auto i = n->as_integer();
-    if (!i) fail(n, fmt::format("'{}' must be an integer", key));
-    if (i->get() < lo || i->get() > hi)
-      fail(n, fmt::format("'{}' must be in [{}, {}] (got {})", key, lo, hi, i->get()));
-    return static_cast<int>(i->get());
+    std::int64_t v = 0;
+    switch (TomlTable::integer(*n, lo, hi, v)) {
+      case TomlTable::Check::ok: return static_cast<int>(v);
+      case TomlTable::Check::wrong_type: fail(n, fmt::format("'{}' must be an integer", key));
+      default: fail(n, fmt::format("'{}' must be in [{}, {}] (got {})", key, lo, hi, v));
+    }
   }
   std::optional<std::string> string(const char* key) {
     const toml::node* n = find(key);
@@ -120,21 +117,19 @@ class Section {
     if (p.is_relative()) p = ctx_.dir / p;
     return p;
   }
-  const toml::table& table() const { return table_; }
+  const toml::table& table() const { return table_.table(); }
   const std::string& name() const { return name_; }
 
+  // The first key in the file no reader took is unknown.
   void finish() const {
-    for (const auto& [k, v] : table_) {
-      if (!taken_.count(std::string(k.str())))
-        ctx_.fail(&v, fmt::format("[{}] unknown key '{}'", name_, k.str()));
-    }
+    const auto unused = table_.unused();
+    if (!unused.empty()) ctx_.fail(unused.front().second, fmt::format("[{}] unknown key '{}'", name_, unused.front().first));
   }
 
  private:
   const Ctx& ctx_;
-  const toml::table& table_;
+  TomlTable table_;
   std::string name_;
-  std::set<std::string> taken_;
 };
 
 inline const toml::table& as_table(const Ctx& ctx, const toml::node& n, const std::string& name) {

@@ -343,6 +343,12 @@ TEST_CASE("lts-sim bad scenes: status 2, one line naming scene.toml:line, --out 
     const int line = s.replace("fan_deg", "fan_angle = 30");
     check_bad_scene(dir, s.text(), {at(line), "fan_angle"});
   }
+  SUBCASE("two unknown keys: the first in the file is named (lts::TomlTable's order, not the table's alphabetical one)") {
+    SceneText s(kPlate);
+    const int line = s.replace("fan_deg", "zeta = 30");
+    s.replace("samples", "alpha = 128");
+    check_bad_scene(dir, s.text(), {at(line) + " [laser] unknown key 'zeta'"});
+  }
   SUBCASE("unknown section") {
     SceneText s(kPlate);
     const int line = s.add("[lights]");

@@ -2,6 +2,8 @@
 // the one bad-input base (lts::InputError). Expected values by hand from the TOML text below.
 #include <doctest/doctest.h>
 
+#include <cmath>
+#include <cstdint>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -47,4 +49,35 @@ TEST_CASE("every library's bad-input exception is an lts::InputError (one catch 
     caught = true;
   }
   CHECK(caught);
+}
+
+TEST_CASE("TomlTable's value checks: numbers (integer or float, finite, in range) and integers, as both readers use them") {
+  const toml::table root = toml::parse(std::string_view("i = 3\nf = 2.5\nneg = -1.0\ninf = inf\nnan = nan\ns = \"x\"\n"
+                                                        "big = 7\nb = true\n"),
+                                       std::string_view("v.toml"));
+  using C = TomlTable::Check;
+  double v = -99;
+  CHECK(TomlTable::number(*root.get("i"), 0, false, 10, v) == C::ok);
+  CHECK(v == 3.0);  // an integer is a number
+  CHECK(TomlTable::number(*root.get("f"), 0, true, 2.5, v) == C::ok);  // hi is inside
+  CHECK(v == 2.5);
+  CHECK(TomlTable::number(*root.get("neg"), 0, false, 10, v) == C::out_of_range);
+  CHECK(v == -1.0);  // the value, for the message
+  CHECK(TomlTable::number(*root.get("neg"), -1, false, 10, v) == C::ok);   // [lo, hi]: lo is inside
+  CHECK(TomlTable::number(*root.get("neg"), -1, true, 10, v) == C::out_of_range);  // (lo, hi]: lo is not
+  CHECK(TomlTable::number(*root.get("f"), 0, false, 2.4, v) == C::out_of_range);
+  CHECK(TomlTable::number(*root.get("inf"), -INFINITY, false, INFINITY, v) == C::not_finite);
+  CHECK(TomlTable::number(*root.get("nan"), -INFINITY, false, INFINITY, v) == C::not_finite);
+  CHECK(TomlTable::number(*root.get("s"), 0, false, 10, v) == C::wrong_type);
+  CHECK(TomlTable::number(*root.get("b"), 0, false, 10, v) == C::wrong_type);
+  std::int64_t k = -99;
+  CHECK(TomlTable::integer(*root.get("big"), 1, 7, k) == C::ok);
+  CHECK(k == 7);
+  CHECK(TomlTable::integer(*root.get("big"), 1, 6, k) == C::out_of_range);
+  CHECK(TomlTable::integer(*root.get("big"), 8, 9, k) == C::out_of_range);
+  CHECK(TomlTable::integer(*root.get("f"), 0, 10, k) == C::wrong_type);  // 2.5 is no integer
+  CHECK(TomlTable::type_name(*root.get("f")) == "a float");
+  CHECK(TomlTable::type_name(*root.get("s")) == "a string");
+  CHECK(TomlTable::where("v.toml", root.get("f")) == "v.toml:2: ");
+  CHECK(TomlTable::where("v.toml", nullptr) == "v.toml: ");
 }

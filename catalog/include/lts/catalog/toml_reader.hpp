@@ -1,12 +1,16 @@
 #pragma once
-// The checked TOML reader under the catalogue loader (catalog/src/loader.cpp, class Entry; the
-// scene parser's Section, sim/src/scene_reader.hpp, is not on it yet): a table of one file that
-// hands out its values key by key, knows each value's file and line, and reports the keys nobody
-// took (as pbrt-v4's ParameterDictionary::ReportUnused does). The wording of each reader's
-// messages stays with that reader (users and tests know them); what they share is this bookkeeping.
-// Here, beside lts::InputError in the lowest library that reads files, so that sim can use it
-// without an arrow upwards; toml++ is header-only and public with it (catalog links it PUBLIC).
+// The checked TOML reader of the scene (sim/src/scene_reader.hpp, class Section) and of the
+// catalogue (catalog/src/loader.cpp, class Entry): a table of one file that hands out its values
+// key by key, knows each value's file and line, reports the keys nobody took (as pbrt-v4's
+// ParameterDictionary::ReportUnused does), and makes the checks of a value both readers make (a
+// number: integer or float, finite, in its range; an integer in its range). The wording of each
+// reader's messages stays with that reader (users, docs/BAD_INPUTS.md and the tests know them):
+// a check says what is wrong, the reader says it. Here, beside lts::InputError in the lowest
+// library that reads files, so that sim can use it without an arrow upwards; toml++ is
+// header-only and public with it (catalog links it PUBLIC).
 #include <algorithm>
+#include <cmath>
+#include <cstdint>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -40,9 +44,41 @@ class TomlTable {
     return l > 0 ? l : line(table_);
   }
   // "file:line: " of `node` (the table's line when node has none), or "file: " when neither has one.
-  std::string where(const toml::node* node) const {
-    const int l = line_or_table(node);
-    return l > 0 ? fmt::format("{}:{}: ", file_, l) : fmt::format("{}: ", file_);
+  std::string where(const toml::node* node) const { return where(file_, line(node) > 0 ? node : table_); }
+
+  // "file:line: " of `node`, or "file: " when it has no line (none, or a value made in code).
+  static std::string where(const std::string& file, const toml::node* node) {
+    const int l = line(node);
+    return l > 0 ? fmt::format("{}:{}: ", file, l) : fmt::format("{}: ", file);
+  }
+
+  // What a check found wrong with a value.
+  enum class Check { ok, wrong_type, not_finite, out_of_range };
+  // A number: a TOML integer or float (wrong_type otherwise), finite, in [lo, hi], or in
+  // (lo, hi] when lo_open. v holds the value whenever it is a number (for the message).
+  static Check number(const toml::node& n, double lo, bool lo_open, double hi, double& v) {
+    if (!n.is_number()) return Check::wrong_type;
+    v = *n.value<double>();
+    if (!std::isfinite(v)) return Check::not_finite;
+    return v < lo || v > hi || (lo_open && v == lo) ? Check::out_of_range : Check::ok;
+  }
+  // A TOML integer (wrong_type otherwise) in [lo, hi]; v holds it whenever it is an integer.
+  static Check integer(const toml::node& n, std::int64_t lo, std::int64_t hi, std::int64_t& v) {
+    if (!n.is_integer()) return Check::wrong_type;
+    v = *n.value<std::int64_t>();
+    return v < lo || v > hi ? Check::out_of_range : Check::ok;
+  }
+  // A value's type as messages name it: "a string", "an integer", ...
+  static std::string type_name(const toml::node& n) {
+    switch (n.type()) {
+      case toml::node_type::string: return "a string";
+      case toml::node_type::integer: return "an integer";
+      case toml::node_type::floating_point: return "a float";
+      case toml::node_type::boolean: return "a boolean";
+      case toml::node_type::array: return "an array";
+      case toml::node_type::table: return "a table";
+      default: return "a date/time";
+    }
   }
 
   // The keys no one took, in file order (ReportUnused): the reader turns the first into its
