@@ -19,6 +19,7 @@
 #include "lts/calc/sensor.hpp"
 #include "lts/calc/stripe_noise.hpp"
 #include "lts/catalog/catalog.hpp"
+#include "cli.hpp"
 
 namespace {
 
@@ -29,12 +30,7 @@ struct UsageError {
   std::string message;
 };
 
-std::string one_line(std::string s) {
-  for (char& c : s)
-    if (c == '\n' || c == '\r') c = ' ';
-  while (!s.empty() && s.back() == ' ') s.pop_back();
-  return s;
-}
+using lts::apps::one_line;
 
 // The solver's input names and the options that set them.
 std::string flag_for(const std::string& input) {
@@ -339,35 +335,33 @@ struct Design {
 
 // The Z model, and the sensor from --camera or from its size options.
 void sensor_knowns(const Options& o, const CLI::App& app, LazyCatalog& catalog, Design& s) {
-  lts::calc::DesignKnowns& k = s.k;
-  const lts::catalog::Camera*& cam = s.cam;
-  k.model = lts::calc::parse_z_model(o.model);
+  s.k.model = lts::calc::parse_z_model(o.model);
   // --model paper keeps the paper's printed formulas whole: its pinhole too (DESIGN.md "Optics").
-  k.lens = k.model == lts::calc::ZModel::paper ? lts::calc::LensModel::pinhole : lts::calc::LensModel::thin_lens;
+  s.k.lens = s.k.model == lts::calc::ZModel::paper ? lts::calc::LensModel::pinhole : lts::calc::LensModel::thin_lens;
   if (o.camera_id) {
     for (const char* opt : {"--hres", "--vres", "--pixel-um", "--sensor-mm", "--format", "--aspect"})
       if (app.count(opt) > 0)
         throw UsageError{std::string("--camera and ") + opt +
                          " conflict: the camera gives the sensor; drop " + opt + " or --camera"};
     try {
-      cam = &catalog().camera(*o.camera_id);
+      s.cam = &catalog().camera(*o.camera_id);
     } catch (const lts::catalog::UnknownIdError& e) {
       throw UsageError{std::string("--camera: ") + e.what()};
     }
-    k.hres = cam->hres;
-    k.vres = cam->vres;
-    k.pixel_um = cam->pixel_um;
-    k.max_fps_at_rows = [cam](int rows) { return cam->max_frame_rate_hz(rows); };
+    s.k.hres = s.cam->hres;
+    s.k.vres = s.cam->vres;
+    s.k.pixel_um = s.cam->pixel_um;
+    s.k.max_fps_at_rows = [cam = s.cam](int rows) { return cam->max_frame_rate_hz(rows); };
   } else {
-    k.hres = o.hres;
-    k.vres = o.vres;
-    k.pixel_um = o.pixel_um;
+    s.k.hres = o.hres;
+    s.k.vres = o.vres;
+    s.k.pixel_um = o.pixel_um;
     if (!o.sensor_mm.empty()) {
-      k.sensor_w_mm = o.sensor_mm.at(0);
-      k.sensor_h_mm = o.sensor_mm.at(1);
+      s.k.sensor_w_mm = o.sensor_mm.at(0);
+      s.k.sensor_h_mm = o.sensor_mm.at(1);
     }
-    k.optical_format = o.format;
-    k.aspect = o.aspect;
+    s.k.optical_format = o.format;
+    s.k.aspect = o.aspect;
     const int n_size = int(o.pixel_um.has_value()) + int(!o.sensor_mm.empty()) + int(o.format.has_value());
     if (!o.hres || !o.vres)
       throw UsageError{"--hres and --vres are required without --camera (e.g. --hres 1280 --vres 1024), or give --camera ID"};
@@ -380,124 +374,112 @@ void sensor_knowns(const Options& o, const CLI::App& app, LazyCatalog& catalog, 
 
 // The lens (--lens or --f), and the missing geometry knowns named in the options' words.
 void lens_knowns(const Options& o, LazyCatalog& catalog, Design& s) {
-  lts::calc::DesignKnowns& k = s.k;
-  const lts::catalog::Lens*& lens = s.lens;
   if (o.lens_id) {
     if (o.f_mm) throw UsageError{"--lens and --f conflict: the lens gives f; drop --f or --lens"};
     try {
-      lens = &catalog().lens(*o.lens_id);
+      s.lens = &catalog().lens(*o.lens_id);
     } catch (const lts::catalog::UnknownIdError& e) {
       throw UsageError{std::string("--lens: ") + e.what()};
     }
-    k.f_mm = lens->f_mm;
-    k.mod_mm = lens->mod_mm;
-    k.f_number_min = lens->f_number_min;
-    k.f_number_max = lens->f_number_max;
-    k.f_number = o.f_number.value_or(std::clamp(lts::calc::kDefaultFNumber, lens->f_number_min, lens->f_number_max));
+    s.k.f_mm = s.lens->f_mm;
+    s.k.mod_mm = s.lens->mod_mm;
+    s.k.f_number_min = s.lens->f_number_min;
+    s.k.f_number_max = s.lens->f_number_max;
+    s.k.f_number = o.f_number.value_or(std::clamp(lts::calc::kDefaultFNumber, s.lens->f_number_min, s.lens->f_number_max));
   } else {
-    k.f_mm = o.f_mm;
+    s.k.f_mm = o.f_mm;
   }
   // Missing knowns, in the options' words; consistency of redundant knowns is the solver's job.
-  const int n_geo = int(k.f_mm.has_value()) + int(o.d_mm.has_value()) + int(o.fov_x_mm.has_value());
+  const int n_geo = int(s.k.f_mm.has_value()) + int(o.d_mm.has_value()) + int(o.fov_x_mm.has_value());
   const bool tilt_pair = o.beta_deg && o.pz_mm;
   if (n_geo < 2 && !(n_geo == 1 && tilt_pair && !o.fov_x_mm)) {
-    if (!k.f_mm && !(o.d_mm && o.fov_x_mm))
+    if (!s.k.f_mm && !(o.d_mm && o.fov_x_mm))
       throw UsageError{"the focal length is missing: give --f MM or --lens ID (or both --d and --fov-x)"};
     throw UsageError{"the standoff is missing: give --d MM or --fov-x MM"};
   }
   if (!o.beta_deg && !o.pz_mm)
     throw UsageError{"the tilt is missing: give --beta DEG (0 < beta <= 90) or --pz MM"};
-  k.d_mm = o.d_mm;
-  k.fov_x_mm = o.fov_x_mm;
-  k.beta_deg = o.beta_deg;
-  k.pz_mm = o.pz_mm;
-  k.z_range_mm = o.z_range_mm;
-  k.py_mm = o.py_mm;
-  k.fps_hz = o.fps_hz;
-  if (!k.f_number) k.f_number = o.f_number;
-  k.coc_um = o.coc_um;
+  s.k.d_mm = o.d_mm;
+  s.k.fov_x_mm = o.fov_x_mm;
+  s.k.beta_deg = o.beta_deg;
+  s.k.pz_mm = o.pz_mm;
+  s.k.z_range_mm = o.z_range_mm;
+  s.k.py_mm = o.py_mm;
+  s.k.fps_hz = o.fps_hz;
+  if (!s.k.f_number) s.k.f_number = o.f_number;
+  s.k.coc_um = o.coc_um;
 }
 
 // The laser: its wavelength picks a colour camera's channel (DESIGN.md "Colour sensors").
 void laser_knowns(const Options& o, LazyCatalog& catalog, Design& s) {
-  lts::calc::DesignKnowns& k = s.k;
-  const lts::catalog::Laser*& laser = s.laser;
-  const lts::catalog::Camera* const cam = s.cam;
   if (o.laser_id) {
     if (o.wavelength_nm) throw UsageError{"--laser and --wavelength-nm conflict: the laser gives the wavelength"};
     try {
-      laser = &catalog().laser(*o.laser_id);
+      s.laser = &catalog().laser(*o.laser_id);
     } catch (const lts::catalog::UnknownIdError& e) {
       throw UsageError{std::string("--laser: ") + e.what()};
     }
   }
   if (o.wavelength_nm && !(*o.wavelength_nm > 0 && std::isfinite(*o.wavelength_nm)))
     throw UsageError{"--wavelength-nm must be a positive number"};
-  s.lambda_nm = laser ? laser->wavelength_nm : o.wavelength_nm.value_or(lts::calc::kDefaultLaserWavelengthNm);
-  s.bayer = cam && cam->colour != lts::catalog::Colour::mono;
+  s.lambda_nm = s.laser ? s.laser->wavelength_nm : o.wavelength_nm.value_or(lts::calc::kDefaultLaserWavelengthNm);
+  s.bayer = s.cam && s.cam->colour != lts::catalog::Colour::mono;
   const lts::calc::LinePitch pitch = lts::calc::line_pitch(s.bayer, s.lambda_nm);
-  k.line_pitch_u_px = pitch.u_px;
-  k.line_pitch_v_px = pitch.v_px;
+  s.k.line_pitch_u_px = pitch.u_px;
+  s.k.line_pitch_v_px = pitch.v_px;
 }
 
 // The solved design, and where the other lens model differs from it.
 void solve_design(Design& s) {
-  lts::calc::DesignKnowns& k = s.k;
   lts::calc::DesignResult& r = s.r;
   try {
-    r = lts::calc::solve(k);
+    r = lts::calc::solve(s.k);
   } catch (const lts::calc::DesignError& e) {
     throw UsageError{flag_for(e.input()) + ": " + e.what()};
   }
-  s.differs = other_lens_model_differs(k, r);
+  s.differs = other_lens_model_differs(s.k, r);
 }
 
 // Exposure (DESIGN.md "Light budget"), with a laser: the exposure that fills well_fill of the
 // full well at the line's peak; the frame rate is then bounded by the readout and the exposure.
 void exposure(const Options& o, const CLI::App& app, Design& s) {
-  lts::calc::DesignKnowns& k = s.k;
   lts::calc::DesignResult& r = s.r;
-  const lts::catalog::Laser* const laser = s.laser;
-  const lts::catalog::Camera* const cam = s.cam;
-  std::optional<lts::calc::LightBudget>& light = s.light;
-  std::optional<lts::calc::FpsBound>& fps_bound = s.fps_bound;
-  double& n_used = s.n_used;
-  if (!laser)
+  if (!s.laser)
     for (const char* opt : {"--laser-distance", "--reflectance", "--transmission", "--well-fill"})
       if (app.count(opt) > 0) throw UsageError{std::string(opt) + " needs --laser ID (the exposure needs the laser)"};
-  if (laser) {
-    n_used = r.f_number;  // the design's one F-number (DESIGN.md "Optics")
+  if (s.laser) {
+    s.n_used = r.f_number;  // the design's one F-number (DESIGN.md "Optics")
     if (!(r.d_mm > r.f_mm)) throw UsageError{"--d: the exposure needs the standoff beyond the focal length"};
     lts::calc::LightBudgetInput in;
-    in.laser_power_mw = laser->power_mw;
-    in.fan_deg = laser->fan_deg;
-    in.laser_distance_mm = o.laser_distance_mm.value_or(laser->working_distance_mm);
-    in.line_width_mm = laser->line_width_at_mm(in.laser_distance_mm);
-    in.wavelength_nm = laser->wavelength_nm;
+    in.laser_power_mw = s.laser->power_mw;
+    in.fan_deg = s.laser->fan_deg;
+    in.laser_distance_mm = o.laser_distance_mm.value_or(s.laser->working_distance_mm);
+    in.line_width_mm = s.laser->line_width_at_mm(in.laser_distance_mm);
+    in.wavelength_nm = s.laser->wavelength_nm;
     in.reflectance = o.reflectance;
     in.transmission = o.transmission;
-    in.f_number = n_used;
+    in.f_number = s.n_used;
     in.magnification = r.f_mm / (r.d_mm - r.f_mm);  // thin lens focused at d
     in.pixel_um = r.pixel_v_um;
-    if (cam) {
-      in.quantum_efficiency = cam->quantum_efficiency_at(laser->wavelength_nm).value_or(lts::calc::kDefaultQuantumEfficiency);
-      in.full_well_e = cam->full_well_e.value_or(lts::calc::kDefaultFullWellE);
+    if (s.cam) {
+      in.quantum_efficiency = s.cam->quantum_efficiency_at(s.laser->wavelength_nm).value_or(lts::calc::kDefaultQuantumEfficiency);
+      in.full_well_e = s.cam->full_well_e.value_or(lts::calc::kDefaultFullWellE);
     }
     in.well_fill = o.well_fill;
     try {
-      light = lts::calc::light_budget(in);
+      s.light = lts::calc::light_budget(in);
     } catch (const lts::calc::DesignError& e) {
       throw UsageError{flag_for(e.input()) + ": " + e.what()};
     }
     if (r.max_fps) {
-      const lts::calc::FrameRate fr = lts::calc::frame_rate_with_exposure(*r.max_fps, light->exposure_us);
-      fps_bound = fr.bound;
-      if (o.fps_hz && *o.fps_hz > 1e6 / light->exposure_us * (1 + 1e-9))
+      const lts::calc::FrameRate fr = lts::calc::frame_rate_with_exposure(*r.max_fps, s.light->exposure_us);
+      s.fps_bound = fr.bound;
+      if (o.fps_hz && *o.fps_hz > 1e6 / s.light->exposure_us * (1 + 1e-9))
         throw UsageError{fmt::format("--fps: {} Hz leaves less than the exposure {:.4g} us a frame; use --fps <= {:.6g}",
-                                     *o.fps_hz, light->exposure_us, 1e6 / light->exposure_us)};
+                                     *o.fps_hz, s.light->exposure_us, 1e6 / s.light->exposure_us)};
       if (!o.fps_hz && fr.bound == lts::calc::FpsBound::exposure) {
-        k.fps_hz = fr.fps_hz;  // the exposure sets the rate, and with it the speed
-        r = lts::calc::solve(k);
+        s.k.fps_hz = fr.fps_hz;  // the exposure sets the rate, and with it the speed
+        r = lts::calc::solve(s.k);
       }
     }
   }
@@ -507,35 +489,27 @@ void exposure(const Options& o, const CLI::App& app, Design& s) {
 // and the stripe noise at the working point.
 void skew_and_noise(const Options& o, Design& s) {
   const lts::calc::DesignResult& r = s.r;
-  const lts::catalog::Camera* const cam = s.cam;
-  const lts::catalog::Laser* const laser = s.laser;
-  const std::optional<lts::calc::LightBudget>& light = s.light;
-  std::optional<double>& skew_mm = s.skew_mm;
-  std::optional<double>& blur_mm = s.blur_mm;
-  lts::calc::WorkingPointNoiseInputs& ni = s.ni;
-  lts::calc::WorkingPointNoise& nz = s.nz;
-  std::string& snr_source = s.snr_source;
-  if (cam && r.speed_mm_s)
-    skew_mm = cam->shutter == lts::catalog::Shutter::rolling
-                  ? lts::calc::rolling_skew_mm(*r.speed_mm_s, cam->row_time_us, r.roi_rows.value_or(r.vres))
+  if (s.cam && r.speed_mm_s)
+    s.skew_mm = s.cam->shutter == lts::catalog::Shutter::rolling
+                  ? lts::calc::rolling_skew_mm(*r.speed_mm_s, s.cam->row_time_us, r.roi_rows.value_or(r.vres))
                   : 0.0;
-  if (light && r.speed_mm_s) blur_mm = lts::calc::motion_blur_mm(*r.speed_mm_s, light->exposure_us);
+  if (s.light && r.speed_mm_s) s.blur_mm = lts::calc::motion_blur_mm(*r.speed_mm_s, s.light->exposure_us);
   // Stripe noise: speckle from lambda and N, the peak detector from the line width and the SNR.
-  ni.f_mm = r.f_mm;
-  ni.d_mm = r.d_mm;
-  ni.beta_deg = r.beta_deg;
-  ni.ps_v_mm = r.ps_v_mm;
-  ni.ps_z_mm = r.ps_z_mm;
-  ni.wavelength_nm = o.wavelength_nm ? o.wavelength_nm : laser ? std::optional<double>(laser->wavelength_nm) : std::nullopt;
+  s.ni.f_mm = r.f_mm;
+  s.ni.d_mm = r.d_mm;
+  s.ni.beta_deg = r.beta_deg;
+  s.ni.ps_v_mm = r.ps_v_mm;
+  s.ni.ps_z_mm = r.ps_z_mm;
+  s.ni.wavelength_nm = o.wavelength_nm ? o.wavelength_nm : s.laser ? std::optional<double>(s.laser->wavelength_nm) : std::nullopt;
   // The design's one F-number (DESIGN.md "Optics": given, else 8 within the lens' range).
-  ni.f_number = r.f_number;
-  ni.speckle_contrast = o.speckle_contrast;
-  ni.line_width_mm = o.line_width_mm ? o.line_width_mm : laser ? std::optional<double>(laser->line_width_mm) : std::nullopt;
-  ni.detector = lts::calc::parse_peak_detector(o.peak);
+  s.ni.f_number = r.f_number;
+  s.ni.speckle_contrast = o.speckle_contrast;
+  s.ni.line_width_mm = o.line_width_mm ? o.line_width_mm : s.laser ? std::optional<double>(s.laser->line_width_mm) : std::nullopt;
+  s.ni.detector = lts::calc::parse_peak_detector(o.peak);
   lts::calc::WellFillBudget budget;
-  if (cam && cam->full_well_e) budget.full_well_e = *cam->full_well_e;
-  if (cam && cam->read_noise_e) budget.read_noise_e = *cam->read_noise_e;
-  snr_source = "given";
+  if (s.cam && s.cam->full_well_e) budget.full_well_e = *s.cam->full_well_e;
+  if (s.cam && s.cam->read_noise_e) budget.read_noise_e = *s.cam->read_noise_e;
+  s.snr_source = "given";
   try {
     if (!std::isfinite(o.speckle_contrast) || o.speckle_contrast < 0 || o.speckle_contrast > 1)
       throw UsageError{"--speckle-contrast: must be in [0, 1] (1: fully developed speckle)"};
@@ -547,46 +521,31 @@ void skew_and_noise(const Options& o, Design& s) {
     if (o.line_width_mm && !(std::isfinite(*o.line_width_mm) && *o.line_width_mm > 0))
       throw UsageError{"--line-width-mm: must be a finite positive number (e.g. 0.1)"};
     if (o.snr) {
-      ni.snr = *o.snr;
+      s.ni.snr = *o.snr;
     } else {
-      ni.snr = lts::calc::snr_from_light_budget(budget);
-      snr_source = fmt::format("light budget: {} of {} e- well, {} e- read noise{}", g(budget.fill),
+      s.ni.snr = lts::calc::snr_from_light_budget(budget);
+      s.snr_source = fmt::format("light budget: {} of {} e- well, {} e- read noise{}", g(budget.fill),
                                g(budget.full_well_e), g(budget.read_noise_e),
-                               cam && cam->full_well_e && cam->read_noise_e ? "" : " (defaults)");
+                               s.cam && s.cam->full_well_e && s.cam->read_noise_e ? "" : " (defaults)");
     }
   } catch (const std::invalid_argument& e) {
     throw UsageError{e.what()};
   }
   try {
-    nz = lts::calc::working_point_noise(ni);
+    s.nz = lts::calc::working_point_noise(s.ni);
   } catch (const std::invalid_argument& e) {
     throw UsageError{std::string("stripe noise: ") + e.what()};
   }
-  s.any_noise = nz.speckle_sigma_z_mm || nz.peak_sigma_z_mm;
+  s.any_noise = s.nz.speckle_sigma_z_mm || s.nz.peak_sigma_z_mm;
 }
 
 // --json: the design as one JSON object.
 void print_json(const Design& s) {
   const lts::calc::DesignResult& r = s.r;
-  const lts::catalog::Camera* const cam = s.cam;
-  const lts::catalog::Lens* const lens = s.lens;
-  const lts::catalog::Laser* const laser = s.laser;
-  const std::vector<Differs>& differs = s.differs;
-  const double lambda_nm = s.lambda_nm;
-  const bool bayer = s.bayer;
-  const std::optional<double>& skew_mm = s.skew_mm;
-  const std::optional<lts::calc::LightBudget>& light = s.light;
-  const double n_used = s.n_used;
-  const std::optional<lts::calc::FpsBound>& fps_bound = s.fps_bound;
-  const std::optional<double>& blur_mm = s.blur_mm;
-  const lts::calc::WorkingPointNoiseInputs& ni = s.ni;
-  const lts::calc::WorkingPointNoise& nz = s.nz;
-  const bool any_noise = s.any_noise;
-  const std::string& lens_note = s.lens_note;
   nlohmann::ordered_json j;
   j["model"] = std::string(lts::calc::to_string(r.model));
-  if (cam) j["camera"] = cam->id;
-  if (lens) j["lens"] = lens->id;
+  if (s.cam) j["camera"] = s.cam->id;
+  if (s.lens) j["lens"] = s.lens->id;
   j["hres"] = r.hres;
   j["vres"] = r.vres;
   j["pixel_h_um"] = r.pixel_h_um;
@@ -615,10 +574,10 @@ void print_json(const Design& s) {
   j["dof_near_mm"] = r.dof_near_mm;
   j["dof_far_mm"] = r.dof_far_mm ? nlohmann::ordered_json(*r.dof_far_mm) : nlohmann::ordered_json(nullptr);
   j["scheimpflug_deg"] = r.scheimpflug_deg;
-  if (!differs.empty()) {
+  if (!s.differs.empty()) {
     nlohmann::ordered_json o;
     o["lens_model"] = lens_model_name(other_lens(r.lens));
-    for (const Differs& x : differs) o[x.key] = x.other;
+    for (const Differs& x : s.differs) o[x.key] = x.other;
     j["other_lens_model"] = o;
   }
   if (r.z_range_requested_mm) j["z_range_requested_mm"] = *r.z_range_requested_mm;
@@ -627,71 +586,55 @@ void print_json(const Design& s) {
   if (r.fps_hz) j["fps_hz"] = *r.fps_hz;
   if (r.py_mm) j["py_mm"] = *r.py_mm;
   if (r.speed_mm_s) j["speed_mm_s"] = *r.speed_mm_s;
-  if (bayer) {
-    j["colour"] = std::string(lts::catalog::to_string(cam->colour));
-    j["bayer_channel"] = std::string(lts::calc::to_string(lts::calc::bayer_channel_for_nm(lambda_nm)));
+  if (s.bayer) {
+    j["colour"] = std::string(lts::catalog::to_string(s.cam->colour));
+    j["bayer_channel"] = std::string(lts::calc::to_string(lts::calc::bayer_channel_for_nm(s.lambda_nm)));
     j["line_pitch_px"] = {r.line_pitch_u_px, r.line_pitch_v_px};
   }
-  if (skew_mm) j["rolling_skew_mm"] = *skew_mm;
-  if (light) {
-    j["exposure_us"] = light->exposure_us;
-    j["exposure_f_number"] = n_used;
-    j["electrons_per_s"] = light->electrons_per_s;
-    if (fps_bound) j["fps_bound"] = std::string(lts::calc::to_string(*fps_bound));
-    if (blur_mm) {
-      j["motion_blur_mm"] = *blur_mm;
-      j["motion_blur_ok"] = *blur_mm <= 0.5 * *r.py_mm;
+  if (s.skew_mm) j["rolling_skew_mm"] = *s.skew_mm;
+  if (s.light) {
+    j["exposure_us"] = s.light->exposure_us;
+    j["exposure_f_number"] = s.n_used;
+    j["electrons_per_s"] = s.light->electrons_per_s;
+    if (s.fps_bound) j["fps_bound"] = std::string(lts::calc::to_string(*s.fps_bound));
+    if (s.blur_mm) {
+      j["motion_blur_mm"] = *s.blur_mm;
+      j["motion_blur_ok"] = *s.blur_mm <= 0.5 * *r.py_mm;
     }
   }
-  if (laser) j["laser"] = laser->id;
-  if (nz.speckle_sigma_z_mm) {
-    j["wavelength_nm"] = *ni.wavelength_nm;
-    j["speckle_contrast"] = ni.speckle_contrast;
-    j["sin_u_obs"] = *nz.sin_u_obs;
-    j["speckle_sigma_z_mm"] = *nz.speckle_sigma_z_mm;
+  if (s.laser) j["laser"] = s.laser->id;
+  if (s.nz.speckle_sigma_z_mm) {
+    j["wavelength_nm"] = *s.ni.wavelength_nm;
+    j["speckle_contrast"] = s.ni.speckle_contrast;
+    j["sin_u_obs"] = *s.nz.sin_u_obs;
+    j["speckle_sigma_z_mm"] = *s.nz.speckle_sigma_z_mm;
   }
-  if (nz.peak_sigma_z_mm) {
-    j["line_width_mm"] = *ni.line_width_mm;
-    j["line_width_px"] = *nz.line_width_px;
-    j["snr"] = ni.snr;
-    j["peak_detector"] = std::string(lts::calc::to_string(ni.detector));
-    j["peak_sigma_v_px"] = *nz.peak_sigma_v_px;
-    j["peak_sigma_z_mm"] = *nz.peak_sigma_z_mm;
+  if (s.nz.peak_sigma_z_mm) {
+    j["line_width_mm"] = *s.ni.line_width_mm;
+    j["line_width_px"] = *s.nz.line_width_px;
+    j["snr"] = s.ni.snr;
+    j["peak_detector"] = std::string(lts::calc::to_string(s.ni.detector));
+    j["peak_sigma_v_px"] = *s.nz.peak_sigma_v_px;
+    j["peak_sigma_z_mm"] = *s.nz.peak_sigma_z_mm;
   }
-  if (any_noise) {
-    j["pixel_ps_z_mm"] = nz.pixel_ps_z_mm;
-    j["binding_limit"] = std::string(lts::calc::to_string(nz.binding));
+  if (s.any_noise) {
+    j["pixel_ps_z_mm"] = s.nz.pixel_ps_z_mm;
+    j["binding_limit"] = std::string(lts::calc::to_string(s.nz.binding));
   }
-  if (cam && lens) j["lens_compatible"] = lens_note.empty();
-  if (!lens_note.empty()) j["lens_note"] = lens_note;
+  if (s.cam && s.lens) j["lens_compatible"] = s.lens_note.empty();
+  if (!s.lens_note.empty()) j["lens_note"] = s.lens_note;
   std::cout << j.dump(2) << '\n';
 }
 
 // The design as an aligned table: name, value, unit, source.
 void print_rows(const Options& o, const Design& s) {
   const lts::calc::DesignResult& r = s.r;
-  const lts::catalog::Camera* const cam = s.cam;
-  const lts::catalog::Lens* const lens = s.lens;
-  const lts::catalog::Laser* const laser = s.laser;
-  const std::vector<Differs>& differs = s.differs;
-  const double lambda_nm = s.lambda_nm;
-  const bool bayer = s.bayer;
-  const std::optional<double>& skew_mm = s.skew_mm;
-  const std::optional<lts::calc::LightBudget>& light = s.light;
-  const double n_used = s.n_used;
-  const std::optional<lts::calc::FpsBound>& fps_bound = s.fps_bound;
-  const std::optional<double>& blur_mm = s.blur_mm;
-  const lts::calc::WorkingPointNoiseInputs& ni = s.ni;
-  const lts::calc::WorkingPointNoise& nz = s.nz;
-  const std::string& snr_source = s.snr_source;
-  const bool any_noise = s.any_noise;
-  const std::string& lens_note = s.lens_note;
   const bool tri = r.model == lts::calc::ZModel::triangulation;
   std::vector<Row> rows = {
       {"model", std::string(lts::calc::to_string(r.model)), "", tri ? "(DESIGN.md: ps_z = PS_V / sin beta)" : "(paper eqs. 19-20 as printed, PS = COV/Res)"},
   };
-  if (cam) rows.push_back({"camera", cam->id, "", cam->vendor + " " + cam->model});
-  if (lens) rows.push_back({"lens", lens->id, "", lens->vendor + " " + lens->model});
+  if (s.cam) rows.push_back({"camera", s.cam->id, "", s.cam->vendor + " " + s.cam->model});
+  if (s.lens) rows.push_back({"lens", s.lens->id, "", s.lens->vendor + " " + s.lens->model});
   const std::vector<Row> more = {
       {"hres", std::to_string(r.hres), "px", ""},
       {"vres", std::to_string(r.vres), "px", ""},
@@ -715,7 +658,7 @@ void print_rows(const Options& o, const Design& s) {
       {"cov_z", g(r.cov_z_mm), "mm", tri ? "COV_V / sin beta" : "eq. 19"},
       {"ps_z", g(r.ps_z_mm), "mm", tri ? "PS_V / sin beta" : "eq. 20"},
       {"z_range", g(r.z_range_mm), "mm", r.roi_rows ? "roi_rows * ps_z" : "vres * ps_z"},
-      {"f_number", g(r.f_number), "", o.f_number ? "given" : (lens ? "8 within the lens' range" : "default")},
+      {"f_number", g(r.f_number), "", o.f_number ? "given" : (s.lens ? "8 within the lens' range" : "default")},
       {"coc", g(r.coc_um), "um", o.coc_um ? "given" : "one pixel"},
       {"dof_near", g(r.dof_near_mm), "mm", "d f^2 / (f^2 + N c (d - f))"},
       {"dof_far", r.dof_far_mm ? g(*r.dof_far_mm) : "inf", "mm", "d f^2 / (f^2 - N c (d - f))"},
@@ -728,35 +671,35 @@ void print_rows(const Options& o, const Design& s) {
   if (r.fps_hz && o.fps_hz) rows.push_back({"fps", g(*r.fps_hz), "Hz", "given"});
   if (r.py_mm) rows.push_back({"py", g(*r.py_mm), "mm", ""});
   if (r.speed_mm_s) rows.push_back({"speed", g(*r.speed_mm_s), "mm/s", "py * fps"});
-  if (bayer)
+  if (s.bayer)
     rows.push_back({"line_pitch", fmt::format("{} x {}", r.line_pitch_u_px, r.line_pitch_v_px), "px",
-                    fmt::format("{} channel of {} at {:g} nm{}", lts::calc::to_string(lts::calc::bayer_channel_for_nm(lambda_nm)),
-                                lts::catalog::to_string(cam->colour), lambda_nm,
-                                laser || o.wavelength_nm ? "" : " (default)")});
-  if (skew_mm) rows.push_back({"rolling_skew", g(*skew_mm), "mm", "speed * row_time * rows"});
-  if (light) {
-    rows.push_back({"exposure", g(light->exposure_us), "us",
-                    fmt::format("fills {:g} of the full well at N {:g}", o.well_fill, n_used)});
-    if (fps_bound) rows.push_back({"fps_bound", std::string(lts::calc::to_string(*fps_bound)), "", ""});
-    if (blur_mm)
-      rows.push_back({"motion_blur", g(*blur_mm), "mm", *blur_mm <= 0.5 * *r.py_mm ? "<= py / 2" : "> py / 2 (too much)"});
+                    fmt::format("{} channel of {} at {:g} nm{}", lts::calc::to_string(lts::calc::bayer_channel_for_nm(s.lambda_nm)),
+                                lts::catalog::to_string(s.cam->colour), s.lambda_nm,
+                                s.laser || o.wavelength_nm ? "" : " (default)")});
+  if (s.skew_mm) rows.push_back({"rolling_skew", g(*s.skew_mm), "mm", "speed * row_time * rows"});
+  if (s.light) {
+    rows.push_back({"exposure", g(s.light->exposure_us), "us",
+                    fmt::format("fills {:g} of the full well at N {:g}", o.well_fill, s.n_used)});
+    if (s.fps_bound) rows.push_back({"fps_bound", std::string(lts::calc::to_string(*s.fps_bound)), "", ""});
+    if (s.blur_mm)
+      rows.push_back({"motion_blur", g(*s.blur_mm), "mm", *s.blur_mm <= 0.5 * *r.py_mm ? "<= py / 2" : "> py / 2 (too much)"});
   }
-  if (nz.speckle_sigma_z_mm) {
-    rows.push_back({"sin_u_obs", g(*nz.sin_u_obs), "", fmt::format("(f / N) / 2d, N = {}", g(*ni.f_number))});
-    rows.push_back({"speckle_sigma_z", g(*nz.speckle_sigma_z_mm), "mm",
-                    fmt::format("C lambda / (2 pi sin u_obs sin beta), {} nm, C = {}", g(*ni.wavelength_nm), g(ni.speckle_contrast))});
+  if (s.nz.speckle_sigma_z_mm) {
+    rows.push_back({"sin_u_obs", g(*s.nz.sin_u_obs), "", fmt::format("(f / N) / 2d, N = {}", g(*s.ni.f_number))});
+    rows.push_back({"speckle_sigma_z", g(*s.nz.speckle_sigma_z_mm), "mm",
+                    fmt::format("C lambda / (2 pi sin u_obs sin beta), {} nm, C = {}", g(*s.ni.wavelength_nm), g(s.ni.speckle_contrast))});
   }
-  if (nz.peak_sigma_z_mm) {
-    rows.push_back({"line_width", g(*nz.line_width_px), "px", fmt::format("{} mm x cos beta / ps_v", g(*ni.line_width_mm))});
-    rows.push_back({"snr", g(ni.snr), "", snr_source});
-    rows.push_back({"peak_sigma_v", g(*nz.peak_sigma_v_px), "px", std::string(lts::calc::to_string(ni.detector))});
-    rows.push_back({"peak_sigma_z", g(*nz.peak_sigma_z_mm), "mm", "peak_sigma_v ps_v / sin beta"});
+  if (s.nz.peak_sigma_z_mm) {
+    rows.push_back({"line_width", g(*s.nz.line_width_px), "px", fmt::format("{} mm x cos beta / ps_v", g(*s.ni.line_width_mm))});
+    rows.push_back({"snr", g(s.ni.snr), "", s.snr_source});
+    rows.push_back({"peak_sigma_v", g(*s.nz.peak_sigma_v_px), "px", std::string(lts::calc::to_string(s.ni.detector))});
+    rows.push_back({"peak_sigma_z", g(*s.nz.peak_sigma_z_mm), "mm", "peak_sigma_v ps_v / sin beta"});
   }
-  if (any_noise) rows.push_back({"binding_limit", std::string(lts::calc::to_string(nz.binding)), "", "largest of ps_z, peak_sigma_z, speckle_sigma_z"});
-  if (!lens_note.empty()) rows.push_back({"lens_note", "incompatible", "", lens_note});
-  if (!differs.empty()) {
+  if (s.any_noise) rows.push_back({"binding_limit", std::string(lts::calc::to_string(s.nz.binding)), "", "largest of ps_z, peak_sigma_z, speckle_sigma_z"});
+  if (!s.lens_note.empty()) rows.push_back({"lens_note", "incompatible", "", s.lens_note});
+  if (!s.differs.empty()) {
     std::string what;
-    for (const Differs& x : differs)
+    for (const Differs& x : s.differs)
       what += fmt::format("{}{} {}", what.empty() ? "" : ", ", x.key, g(x.other));
     rows.push_back({"differs", lens_model_name(other_lens(r.lens)), "",
                     "by more than 1 %: " + what +
@@ -771,15 +714,7 @@ int run(int argc, char** argv) {
   CLI::App app{"lts-calc: closed-form laser triangulation design (paper eqs. 12-21, DESIGN.md)"};
   Options o;
   define_options(app, o);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::CallForAllHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::ParseError& e) {
-    throw UsageError{one_line(e.what()) + " (see --help)"};
-  }
+  if (const std::optional<int> done = lts::apps::parse_command_line(app, argc, argv, "lts-calc")) return *done;
 
   LazyCatalog catalog{o.catalog_dir, {}};
   if (o.list) return list_catalog(catalog(), *o.list, o.json);

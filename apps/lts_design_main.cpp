@@ -31,7 +31,7 @@
 #include "lts/sim/requirements.hpp"
 #include "lts/sim/scene.hpp"
 #include "lts/sim/simulator.hpp"
-#include "huge_pages.hpp"
+#include "cli.hpp"
 #include "report.hpp"
 #include "output_run.hpp"
 
@@ -456,19 +456,16 @@ LoadedPart load_design_part(const Options& o) {
 
 // One line on the part (its size and units), a warning when the size suggests another unit.
 void print_part(const Options& o, const LoadedPart& lp) {
-  const sim::Mesh& part = lp.part;
-  const sim::PartUnits& part_units = lp.part_units;
-  const sim::PartReport& part_report = lp.part_report;
-  {
-    const Eigen::Vector3d size = part.bounds().sizes();
-    std::printf("part: %s: %zu triangles, %zu groups; units %s (%s), %s up%s; size %.4g x %.4g x %.4g mm\n",
-                o.part_path.c_str(), part.triangles.size(), part.group_names.size(), part_report.units.c_str(),
-                part_report.units_source.c_str(), part_report.up.c_str(),
-                part_report.cad ? fmt::format(", tessellated at {:.4g} mm", part_units.deflection_mm > 0 ? part_units.deflection_mm : 0.0).c_str() : "",
-                size.x(), size.y(), size.z());
-    const std::string w = sim::size_warning(size, part_report.units);
-    if (!w.empty()) std::fprintf(stderr, "lts-design: warning: %s: %s\n", o.part_path.c_str(), w.c_str());
-  }
+  const sim::PartReport& pr = lp.part_report;
+  const Eigen::Vector3d size = lp.part.bounds().sizes();
+  const double deflection_mm = lp.part_units.deflection_mm > 0 ? lp.part_units.deflection_mm : 0.0;
+  std::printf("part: %s: %zu triangles, %zu groups; units %s (%s), %s up%s; size %.4g x %.4g x %.4g mm\n",
+              o.part_path.c_str(), lp.part.triangles.size(), lp.part.group_names.size(), pr.units.c_str(),
+              pr.units_source.c_str(), pr.up.c_str(),
+              pr.cad ? fmt::format(", tessellated at {:.4g} mm", deflection_mm).c_str() : "", size.x(), size.y(),
+              size.z());
+  const std::string w = sim::size_warning(size, pr.units);
+  if (!w.empty()) std::fprintf(stderr, "lts-design: warning: %s: %s\n", o.part_path.c_str(), w.c_str());
 }
 
 // The statistic of the resolution checks, as the tables name it.
@@ -555,8 +552,6 @@ void print_table(const optimize::DesignReport& r, const catalog::Catalog& device
 // The --json document; the report shows it too (empty without --json and --report).
 nlohmann::json design_document(const Options& o, const optimize::DesignRequest& q, const optimize::DesignReport& r,
                                const catalog::Catalog& devices, const LoadedPart& lp) {
-  const sim::PartUnits& part_units = lp.part_units;
-  const sim::PartReport& part_report = lp.part_report;
   nlohmann::json j;  // the --json document; the report shows it too
   if (!o.json_path.empty() || !o.report_path.empty()) {
     j["settings"] = {{"part", o.part_path},
@@ -597,11 +592,11 @@ nlohmann::json design_document(const Options& o, const optimize::DesignRequest& 
                      {"max_evals", o.max_evals},
                      {"refine", !o.no_refine},
                      {"catalog", o.catalog_dir.empty() ? "builtin" : o.catalog_dir},
-                     {"units", part_report.units},
-                     {"up", part_report.up},
+                     {"units", lp.part_report.units},
+                     {"up", lp.part_report.up},
                      {"scale", o.scale},
                      {"rotate_deg", o.rotate_deg},
-                     {"deflection_mm", part_report.cad ? nlohmann::json(part_units.deflection_mm) : nlohmann::json(nullptr)}};
+                     {"deflection_mm", lp.part_report.cad ? nlohmann::json(lp.part_units.deflection_mm) : nlohmann::json(nullptr)}};
     j["part"] = {{"rotate_deg", {r.part.placement.rotate_deg.x(), r.part.placement.rotate_deg.y(), r.part.placement.rotate_deg.z()}},
                  {"translate_mm", {r.part.placement.translate_mm.x(), r.part.placement.translate_mm.y(), r.part.placement.translate_mm.z()}},
                  {"width_x_mm", r.part.width_x_mm}, {"length_y_mm", r.part.length_y_mm},
@@ -637,16 +632,11 @@ struct Job {
 // --rotate-deg and --scale folded into the placement (p_table = R_design (R_user (s p)) + t).
 sim::Scene design_scene(const Job& job, const optimize::Candidate& best, const fs::path& mesh) {
   const Options& o = job.o;
-  const optimize::DesignReport& r = job.r;
-  const optimize::DesignRequest& q = job.q;
-  const sim::PartUnits& part_units = job.lp.part_units;
-  const sim::PartReport& part_report = job.lp.part_report;
-  const Eigen::Matrix3d& R_user = job.lp.R_user;
-  sim::Scene scene = optimize::make_scene(best.design, best.pair, r.part, q, mesh);
-  scene.part_units = part_units;
-  if (!part_report.cad) scene.part_units.deflection_mm = 0;
+  sim::Scene scene = optimize::make_scene(best.design, best.pair, job.r.part, job.q, mesh);
+  scene.part_units = job.lp.part_units;
+  if (!job.lp.part_report.cad) scene.part_units.deflection_mm = 0;
   scene.part.scale *= o.scale;
-  const Eigen::Matrix3d R = sim::rotation_xyz_deg(scene.part.rotate_deg) * R_user;
+  const Eigen::Matrix3d R = sim::rotation_xyz_deg(scene.part.rotate_deg) * job.lp.R_user;
   const Eigen::Vector3d zyx = R.eulerAngles(2, 1, 0) * (180.0 / M_PI);  // R = Rz(z) Ry(y) Rx(x)
   scene.part.rotate_deg = Eigen::Vector3d(zyx[2], zyx[1], zyx[0]);
   scene.requirements.pz_mm = o.pz;
@@ -665,37 +655,31 @@ struct Shown {
   std::optional<sim::Scene> scene;
 };
 
+// The chosen design's run for the report, made here (--out did not make it): the part as loaded,
+// not read again, placed as the optimizer places it (make_scene).
+void run_for_report(const Job& job, const optimize::Candidate& chosen, Shown& s) {
+  s.scene = design_scene(job, chosen, fs::absolute(job.o.part_path));
+  const sim::Scene placed = optimize::make_scene(chosen.design, chosen.pair, job.r.part, job.q, {});
+  sim::PreparedScene& p = s.prepared.emplace();
+  p.simulator = std::make_unique<sim::Simulator>(job.lp.part, placed.part, std::vector<sim::Mesh>{}, placed.coverage,
+                                                 job.o.threads);
+  sim::ScanSetup setup = sim::scan_setup(*s.scene, *p.simulator);
+  p.cameras = std::move(setup.cameras), p.laser = setup.laser, p.trajectory = std::move(setup.trajectory);
+  apps::check_scan_memory(sim::estimate_scan_memory(*p.simulator, p.cameras, p.trajectory, sim::ScanOptions{}),
+                          job.memory_budget, "--report", false);
+  sim::ScanOptions so;
+  so.quantile = job.o.quantile;
+  s.result.emplace(p.simulator->scan(p.cameras, p.laser, p.trajectory, s.scene->housing, so));
+}
+
 // --report: the request, the ranking and the chosen design's run (made here unless --out made it).
 void write_report(const Job& job, nlohmann::json& j, const optimize::Candidate* chosen, Shown& s) {
   const Options& o = job.o;
-  const optimize::DesignReport& r = job.r;
-  const optimize::DesignRequest& q = job.q;
-  const catalog::Catalog& devices = job.devices;
-  const std::size_t memory_budget = job.memory_budget;
-  std::optional<sim::PreparedScene>& shown = s.prepared;
-  std::optional<sim::ScanResult>& shown_result = s.result;
-  std::optional<sim::Scene>& shown_scene = s.scene;
-  const std::string chosen_label = !r.ranked.empty() ? r.ranked.front().pair.label() : "";
   if (o.report_path.empty()) return;
-  if (chosen && !shown) {
-    shown_scene = design_scene(job, *chosen, fs::absolute(o.part_path));
-    // The part as loaded above, not read again: placed as the optimizer places it (make_scene).
-    const sim::Scene placed = optimize::make_scene(chosen->design, chosen->pair, r.part, q, {});
-    shown.emplace();
-    shown->simulator = std::make_unique<sim::Simulator>(job.lp.part, placed.part, std::vector<sim::Mesh>{},
-                                                        placed.coverage, o.threads);
-    sim::ScanSetup setup = sim::scan_setup(*shown_scene, *shown->simulator);
-    shown->cameras = std::move(setup.cameras), shown->laser = setup.laser, shown->trajectory = std::move(setup.trajectory);
-    apps::check_scan_memory(sim::estimate_scan_memory(*shown->simulator, shown->cameras, shown->trajectory,
-                                                      sim::ScanOptions{}),
-                            memory_budget, "--report", false);
-    sim::ScanOptions so;
-    so.quantile = o.quantile;
-    shown_result.emplace(shown->simulator->scan(shown->cameras, shown->laser, shown->trajectory, shown_scene->housing, so));
-  }
+  if (chosen && !s.prepared) run_for_report(job, *chosen, s);
   apps::report::Input in;
   in.program = "lts-design";
-  in.title = o.part_path + (r.ranked.empty() ? " (nothing feasible; the nearest miss drawn)" : "");
+  in.title = o.part_path + (job.r.ranked.empty() ? " (nothing feasible; the nearest miss drawn)" : "");
   in.request = j["settings"];
   in.part = j["part"];
   in.ranked = j["ranked"];
@@ -704,72 +688,55 @@ void write_report(const Job& job, nlohmann::json& j, const optimize::Candidate* 
   in.extra = {{"pairs", j["pairs"]}, {"simulations", j["simulations"]}, {"seconds", j["seconds"]},
               {"dropped", j["dropped"]}, {"filtered_cameras", j["filtered_cameras"]}};
   if (j.contains("no_feasible")) in.extra["no_feasible"] = j["no_feasible"];
-  in.pareto_svg = optimize::pareto_svg(r.pareto, o.pz, chosen_label);
+  in.pareto_svg = optimize::pareto_svg(job.r.pareto, o.pz, !job.r.ranked.empty() ? job.r.ranked.front().pair.label() : "");
   if (chosen) {
-    in.devices = devices_json(devices, *chosen);
-    nlohmann::json mj = sim::metrics_json(shown_result->metrics);
+    in.devices = devices_json(job.devices, *chosen);
+    nlohmann::json mj = sim::metrics_json(s.result->metrics);
     nlohmann::json req = nlohmann::json::object();
-    for (const auto& c : sim::check_requirements(shown_result->metrics, shown_scene->requirements, shown_scene->housing))
+    for (const auto& c : sim::check_requirements(s.result->metrics, s.scene->requirements, s.scene->housing))
       req[c.name] = {{"pass", c.pass}, {"detail", c.detail}};
     mj["requirements"] = req;
     in.metrics = mj;
     apps::report::Run run;
-    run.simulator = shown->simulator.get();
-    run.cameras = &shown->cameras;
-    run.laser = &shown->laser;
-    run.trajectory = &shown->trajectory;
-    run.result = &*shown_result;
-    run.housing = shown_scene->housing;
-    if (!q.envelope_mm.isZero()) run.envelope_mm = q.envelope_mm;
-    run.working_point_rig_mm = r.part.working_point_mm;
+    run.simulator = s.prepared->simulator.get();
+    run.cameras = &s.prepared->cameras;
+    run.laser = &s.prepared->laser;
+    run.trajectory = &s.prepared->trajectory;
+    run.result = &*s.result;
+    run.housing = s.scene->housing;
+    if (!job.q.envelope_mm.isZero()) run.envelope_mm = job.q.envelope_mm;
+    run.working_point_rig_mm = job.r.part.working_point_mm;
     run.coverage_target = o.target;
     in.run = run;
   }
   apps::report::write(o.report_path, in);
 }
 
-// --out: the winner (or, with nothing feasible, the nearest miss) as a scene file and its lts-sim
-// run, and one line on that run.
+// --out: the winner (or, with nothing feasible, the nearest miss, for inspection) as a scene file,
+// read back and run exactly as lts-sim would, and one line on that run. The scene is written into
+// the set's staging folder (a sibling of --out: the mesh's relative path holds in both) and read
+// back from there.
 void write_out(const Job& job, const fs::path& out_path, const optimize::Candidate& best, Shown& s) {
-  const optimize::DesignReport& r = job.r;
-  const catalog::Catalog& devices = job.devices;
-  const std::size_t memory_budget = job.memory_budget;
-  const Options& o = job.o;
-  std::optional<sim::PreparedScene>& shown = s.prepared;
-  std::optional<sim::ScanResult>& shown_result = s.result;
-  std::optional<sim::Scene>& shown_scene = s.scene;
-  const std::string stat = stat_label(o.quantile);
-  // The winner (or, with nothing feasible, the nearest miss, for inspection) as a scene file,
-  // read back and run exactly as lts-sim would.
-  // The scene is written into the set's staging folder (a sibling of --out: the mesh's relative
-  // path holds in both) and read back from there.
   sim::OutputSet out(out_path, "lts-design");
-  const fs::path mesh_rel = fs::relative(fs::absolute(o.part_path), out_path);
-  const sim::Scene scene = design_scene(job, best, mesh_rel);
+  const fs::path mesh_rel = fs::relative(fs::absolute(job.o.part_path), out_path);
   const fs::path scene_path = out_path / "scene.toml";
-  const std::string scene_text = sim::scene_to_toml(scene);
+  const std::string scene_text = sim::scene_to_toml(design_scene(job, best, mesh_rel));
   out.add("scene.toml", [&](std::ostream& os) { os << scene_text; });
-  shown_scene = sim::read_scene(out.staging_dir() / "scene.toml", devices);
-  const sim::Scene& back = *shown_scene;
-  shown.emplace(sim::prepare_scene(back, o.threads));
-  const sim::PreparedScene& prepared = *shown;
-  const sim::Simulator& simulator = *prepared.simulator;
-  const auto& cams = prepared.cameras;
-  const auto& las = prepared.laser;
-  const auto& traj = prepared.trajectory;
-  apps::check_scan_memory(sim::estimate_scan_memory(simulator, cams, traj, sim::ScanOptions{}), memory_budget,
-                          scene_path.string(), false);
+  const sim::Scene& back = s.scene.emplace(sim::read_scene(out.staging_dir() / "scene.toml", job.devices));
+  const sim::PreparedScene& p = s.prepared.emplace(sim::prepare_scene(back, job.o.threads));
+  apps::check_scan_memory(sim::estimate_scan_memory(*p.simulator, p.cameras, p.trajectory, sim::ScanOptions{}),
+                          job.memory_budget, scene_path.string(), false);
   sim::ScanOptions scan_options;
   scan_options.quantile = back.requirements.quantile;
-  shown_result.emplace(simulator.scan(cams, las, traj, back.housing, scan_options));
-  const sim::ScanResult& result = *shown_result;
+  const sim::ScanResult& result =
+      s.result.emplace(p.simulator->scan(p.cameras, p.laser, p.trajectory, back.housing, scan_options));
   // points.ply measured block by block as it is written, as lts-sim does.
   const sim::MeasureRange measure = [&](std::size_t first, std::size_t last, sim::MeasuredPoint* dst) {
-    simulator.measure_range(result, cams, las, traj, back.noise, back.noise.seed, first, last, dst);
+    p.simulator->measure_range(result, p.cameras, p.laser, p.trajectory, back.noise, back.noise.seed, first, last, dst);
   };
-  out.add("points.ply", [&](std::ostream& os) { sim::write_points_ply(os, result, measure, cams); }, true);
-  out.add("sensor.json", [&](std::ostream& os) { os << sim::sensor_json(cams, las).dump(2) << "\n"; });
-  out.add("coverage.ply", [&](std::ostream& os) { sim::write_coverage_ply(os, simulator, result); }, true);
+  out.add("points.ply", [&](std::ostream& os) { sim::write_points_ply(os, result, measure, p.cameras); }, true);
+  out.add("sensor.json", [&](std::ostream& os) { os << sim::sensor_json(p.cameras, p.laser).dump(2) << "\n"; });
+  out.add("coverage.ply", [&](std::ostream& os) { sim::write_coverage_ply(os, *p.simulator, result); }, true);
   out.add("metrics.json", [&](std::ostream& os) { os << sim::metrics_json(result.metrics).dump(2) << "\n"; });
   {
     const apps::CommitGuard guard;  // interruption cleanup (output_run.hpp)
@@ -782,9 +749,9 @@ void write_out(const Job& job, const fs::path& out_path, const optimize::Candida
   const auto& m = result.metrics;
   std::printf("%s: %s (lts-sim %s: coverage %.4f, ps_x %.4f, ps_y %.4f, ps_z %.4f, ps_surface %.4f mm %s, cycle "
               "%.3f s; requirements %s)\n",
-              r.ranked.empty() ? "nearest miss" : "winner", scene_path.string().c_str(), scene_path.string().c_str(),
-              m.coverage_fraction, m.ps_x_mm.at_q, m.ps_y_mm.at_q, m.ps_z_mm.at_q, m.ps_surface_mm.at_q, stat.c_str(),
-              m.cycle_time_s, failed.empty() ? "pass" : ("FAIL: " + failed).c_str());
+              job.r.ranked.empty() ? "nearest miss" : "winner", scene_path.string().c_str(), scene_path.string().c_str(),
+              m.coverage_fraction, m.ps_x_mm.at_q, m.ps_y_mm.at_q, m.ps_z_mm.at_q, m.ps_surface_mm.at_q,
+              stat_label(job.o.quantile).c_str(), m.cycle_time_s, failed.empty() ? "pass" : ("FAIL: " + failed).c_str());
 }
 
 // The stages in order: options, output lock and checks, request, part, search, tables, documents,
@@ -794,14 +761,7 @@ int run(int argc, char** argv) {
   Options o;
   define_request_options(app, o);
   define_output_options(app, o);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::ParseError& e) {
-    std::fprintf(stderr, "lts-design: %s (see --help)\n", e.what());
-    return 2;
-  }
+  if (const std::optional<int> done = apps::parse_command_line(app, argc, argv, "lts-design")) return *done;
   // SIGINT/SIGTERM print one line; with --out, the output set's handler (output_run.hpp) replaces
   // this one: it also removes this run's unfinished outputs.
   std::signal(SIGINT, on_interrupt);
@@ -873,15 +833,4 @@ int run(int argc, char** argv) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  lts::apps::restart_with_huge_pages(argv);
-  try {
-    return run(argc, argv);
-  } catch (const lts::InputError& e) {  // every library's bad input (docs/ARCHITECTURE.md "Errors")
-    std::fprintf(stderr, "lts-design: %s\n", e.what());
-    return 2;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "lts-design: error: %s\n", e.what());
-    return 1;
-  }
-}
+int main(int argc, char** argv) { return lts::apps::guarded_main(argc, argv, "lts-design", run, "error: "); }

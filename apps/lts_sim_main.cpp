@@ -23,7 +23,7 @@
 #include "lts/sim/simulator.hpp"
 #include "lts/sim/stripe_image.hpp"
 #include "lts/uncertainty/uncertainty.hpp"
-#include "huge_pages.hpp"
+#include "cli.hpp"
 #include "report.hpp"
 #include "output_run.hpp"
 
@@ -164,49 +164,33 @@ struct Options {
 };
 
 void define_options(CLI::App& app, Options& o) {
-  std::string& scene_path = o.scene_path;
-  std::string& out_dir = o.out_dir;
-  std::string& catalog_dir = o.catalog_dir;
-  std::string& report_path = o.report_path;
-  bool& json = o.json;
-  bool& quiet = o.quiet;
-  int& threads = o.threads;
-  int& stride = o.stride;
-  int& samples = o.samples;
-  std::string& mc = o.mc;
-  int& mc_digits = o.mc_digits;
-  long long& mc_batch = o.mc_batch;
-  app.add_option("scene", scene_path, "scene file (TOML; keys in README.md)")->required();
-  app.add_option("--out", out_dir, "folder for points.ply, sensor.json, metrics.json, coverage.ply, images, manifest.json "
-                                   "(replaced as a whole set; other files in it are kept)");
-  std::string& max_memory = o.max_memory;
-  app.add_option("--max-memory", max_memory, "refuse a scan estimated to need more (e.g. 4G; default: what is available)");
-  app.add_flag("--json", json, "print metrics.json on stdout instead of the summary");
-  app.add_option("--report", report_path, "one self-contained HTML file: the scene's requirements and metrics, the "
-                                          "station to scale, the coverage and ps_z maps, a 3D view");
-  app.add_option("--catalog", catalog_dir, "device catalogue folder (default: the built-in one)");
-  app.add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::Range(0, 1024));
-  app.add_option("--frame-stride", stride, "simulate every n-th frame (fidelity trade)")->check(CLI::Range(1, 1000000));
-  app.add_option("--samples", samples, "laser samples per frame (override the scene)")->check(CLI::Range(0, 1 << 20));
-  app.add_flag("-q,--quiet", quiet, "no progress bar");
-  bool& list_groups = o.list_groups;
-  app.add_flag("--list-groups", list_groups,
+  app.add_option("scene", o.scene_path, "scene file (TOML; keys in README.md)")->required();
+  app.add_option("--out", o.out_dir, "folder for points.ply, sensor.json, metrics.json, coverage.ply, images, manifest.json "
+                                     "(replaced as a whole set; other files in it are kept)");
+  app.add_option("--max-memory", o.max_memory, "refuse a scan estimated to need more (e.g. 4G; default: what is available)");
+  app.add_flag("--json", o.json, "print metrics.json on stdout instead of the summary");
+  app.add_option("--report", o.report_path, "one self-contained HTML file: the scene's requirements and metrics, the "
+                                            "station to scale, the coverage and ps_z maps, a 3D view");
+  app.add_option("--catalog", o.catalog_dir, "device catalogue folder (default: the built-in one)");
+  app.add_option("--threads", o.threads, "worker threads (default: all cores)")->check(CLI::Range(0, 1024));
+  app.add_option("--frame-stride", o.stride, "simulate every n-th frame (fidelity trade)")->check(CLI::Range(1, 1000000));
+  app.add_option("--samples", o.samples, "laser samples per frame (override the scene)")->check(CLI::Range(0, 1 << 20));
+  app.add_flag("-q,--quiet", o.quiet, "no progress bar");
+  app.add_flag("--list-groups", o.list_groups,
                "print the part's groups (triangles, area, bounding box in the part frame, mm) and exit");
-  app.add_option("--mc", mc,
+  app.add_option("--mc", o.mc,
                  "Monte Carlo uncertainty of the scene's [[feature]]s: N trials, or 'auto' (JCGM 101 7.9 "
                  "adaptive procedure)");
-  app.add_option("--mc-digits", mc_digits, "--mc auto: significant digits of u the 95 % interval must be stable to "
-                                           "(JCGM 101 7.9.2; default 1)")->check(CLI::Range(1, 4));
-  app.add_option("--mc-batch", mc_batch, "--mc auto: trials per stage (default max(J, 10^4), JCGM 101 7.9.4)")
+  app.add_option("--mc-digits", o.mc_digits, "--mc auto: significant digits of u the 95 % interval must be stable to "
+                                             "(JCGM 101 7.9.2; default 1)")->check(CLI::Range(1, 4));
+  app.add_option("--mc-batch", o.mc_batch, "--mc auto: trials per stage (default max(J, 10^4), JCGM 101 7.9.4)")
       ->check(CLI::Range(10LL, 10'000'000LL));
   // --peaks (DESIGN.md "Stripe image and peak detectors"): render each column's stripe, detect the
   // line on it and triangulate the detected v.
-  std::string& peaks = o.peaks;
-  std::vector<std::string>& peak_names = o.peak_names;
-  for (const auto& d : calc::kPeakDetectors) peak_names.emplace_back(d.name);
-  app.add_option("--peaks", peaks, "render the radiometric stripe image per column and triangulate the line "
-                                   "centre a sub-pixel peak detector finds on it: cog, gauss or zero")
-      ->check(CLI::IsMember(peak_names));
+  for (const auto& d : calc::kPeakDetectors) o.peak_names.emplace_back(d.name);
+  app.add_option("--peaks", o.peaks, "render the radiometric stripe image per column and triangulate the line "
+                                     "centre a sub-pixel peak detector finds on it: cog, gauss or zero")
+      ->check(CLI::IsMember(o.peak_names));
 }
 
 // A report that cannot be written is refused before the scan: not a folder, and its nearest
@@ -269,16 +253,11 @@ struct SceneRun {
 
 // The scan (memory checked first) and the physics noise model's per-point sigma.
 void scan(const Options& o, std::size_t memory_budget, SceneRun& s) {
-  const sim::Scene& scene = s.scene;
-  const sim::Simulator& simulator = *s.prepared.simulator;
-  const std::vector<sim::CameraModel>& cameras = s.prepared.cameras;
-  const sim::LaserModel& laser = s.prepared.laser;
-  const sim::Trajectory& trajectory = s.prepared.trajectory;
-  const bool images = s.images;
+  const sim::PreparedScene& p = s.prepared;
   sim::ScanOptions options;
   options.frame_stride = o.stride;
   options.samples_override = o.samples;
-  options.quantile = scene.requirements.quantile;
+  options.quantile = s.scene.requirements.quantile;
   const bool bar = !o.quiet && !o.json && isatty(STDERR_FILENO);
   if (bar)
     options.progress = [](double f) {
@@ -286,218 +265,182 @@ void scan(const Options& o, std::size_t memory_budget, SceneRun& s) {
       std::fprintf(stderr, "\rtracing [%s%s] %3d%%", std::string(n, '#').c_str(), std::string(w - n, ' ').c_str(),
                    static_cast<int>(100 * f));
     };
-  apps::check_scan_memory(
-      sim::estimate_scan_memory(simulator, cameras, trajectory, options, images, images ? scene.image_frames.size() : 0),
-      memory_budget, scene.file.string(), images);
-  s.result = simulator.scan(cameras, laser, trajectory, scene.housing, options);
-  sim::ScanResult& result = s.result;
+  apps::check_scan_memory(sim::estimate_scan_memory(*p.simulator, p.cameras, p.trajectory, options, s.images,
+                                                    s.images ? s.scene.image_frames.size() : 0),
+                          memory_budget, s.scene.file.string(), s.images);
+  s.result = p.simulator->scan(p.cameras, p.laser, p.trajectory, s.scene.housing, options);
   if (bar) std::fprintf(stderr, "\n");
   // The physics noise model: each point's sigma from its geometry (DESIGN.md "Stripe noise from physics").
-  if (scene.noise.model == sim::NoiseModelKind::physics) simulator.stripe_sigma(result, cameras, laser, trajectory, scene.noise);
+  if (s.scene.noise.model == sim::NoiseModelKind::physics)
+    p.simulator->stripe_sigma(s.result, p.cameras, p.laser, p.trajectory, s.scene.noise);
+}
+
+// Points first to last of the measured cloud into dst (noise of eqs. 7 and 11), at --peaks'
+// detected line centres where there are any.
+void measure_block(const SceneRun& s, std::size_t first, std::size_t last, sim::MeasuredPoint* dst) {
+  const sim::PreparedScene& p = s.prepared;
+  const sim::NoiseSpec& noise = s.scene.noise;
+  if (!s.v_detected.empty())
+    sim::measure_range_detected(*p.simulator, s.result, p.cameras, p.laser, p.trajectory, noise, noise.seed,
+                                s.v_detected, first, last, dst);
+  else
+    p.simulator->measure_range(s.result, p.cameras, p.laser, p.trajectory, noise, noise.seed, first, last, dst);
 }
 
 // The measured cloud (noise of eqs. 7 and 11) as a whole when frame images need it (else it is
 // made block by block while points.ply is written), and --peaks' detected line centres.
 void measure(const Options& o, const catalog::Catalog& catalog, SceneRun& s) {
-  const sim::Scene& scene = s.scene;
-  const sim::Simulator& simulator = *s.prepared.simulator;
-  const std::vector<sim::CameraModel>& cameras = s.prepared.cameras;
-  const sim::LaserModel& laser = s.prepared.laser;
-  const sim::Trajectory& trajectory = s.prepared.trajectory;
-  const std::string& peaks = o.peaks;
-  const bool images = s.images;
-  const sim::ScanResult& result = s.result;
-  std::vector<sim::MeasuredPoint>& measured = s.measured;
-  if (images)
-    measured = simulator.measure(result, cameras, laser, trajectory, scene.noise, scene.noise.seed);
+  const sim::PreparedScene& p = s.prepared;
+  if (s.images)
+    s.measured = p.simulator->measure(s.result, p.cameras, p.laser, p.trajectory, s.scene.noise, s.scene.noise.seed);
   // --peaks: the detected line centres (rendered and detected per column), measured in their place.
-  std::vector<double>& v_detected = s.v_detected;
-  std::vector<double>& peak_error_px = s.peak_error_px;
-  std::optional<sim::PeakErrorStats>& peak_stats = s.peak_stats;
-  double& peaks_s = s.peaks_s;
-  if (!peaks.empty()) {
+  if (!o.peaks.empty()) {
     const auto tp = clock_type::now();
-    const sim::StripeSpec stripe = sim::stripe_spec(scene, catalog);
-    v_detected = sim::detect_lines(result, cameras, laser, trajectory, simulator, stripe,
-                                   *calc::peak_detector_from_name(peaks), scene.noise.seed, &s.line_diagnostics);
+    const sim::StripeSpec stripe = sim::stripe_spec(s.scene, catalog);
+    s.v_detected = sim::detect_lines(s.result, p.cameras, p.laser, p.trajectory, *p.simulator, stripe,
+                                     *calc::peak_detector_from_name(o.peaks), s.scene.noise.seed, &s.line_diagnostics);
     warn_about_lines(s.line_diagnostics);
-    peak_error_px = sim::peak_errors_px(result, v_detected);
-    peak_stats = sim::peak_error_stats(peak_error_px);
-    peaks_s = since(tp);
-    if (images)  // the frame images show the detected line
-      sim::measure_range_detected(simulator, result, cameras, laser, trajectory, scene.noise, scene.noise.seed,
-                                  v_detected, 0, measured.size(), measured.data());
+    s.peak_error_px = sim::peak_errors_px(s.result, s.v_detected);
+    s.peak_stats = sim::peak_error_stats(s.peak_error_px);
+    s.peaks_s = since(tp);
+    if (s.images) measure_block(s, 0, s.measured.size(), s.measured.data());  // the frame images show the detected line
   }
+}
+
+// --mc: the trials, N from 2 to 10^7 or the adaptive procedure (JCGM 101 7.9), and the options
+// the scan used.
+uncertainty::McOptions mc_options(const Options& o, const sim::Scene& scene) {
+  uncertainty::McOptions mo;
+  if (o.mc == "auto") {
+    mo.adaptive = true;
+  } else {
+    std::size_t used = 0;
+    long long n = 0;
+    try {
+      n = std::stoll(o.mc, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != o.mc.size() || n < 2 || n > 10'000'000)
+      throw sim::InputError(fmt::format("--mc: '{}' is not a trial count from 2 to 10000000 or 'auto'", o.mc));
+    mo.trials = static_cast<std::size_t>(n);
+  }
+  if (o.mc_digits > 0) mo.ndig = o.mc_digits;
+  if (o.mc_batch > 0) mo.batch_trials = static_cast<std::size_t>(o.mc_batch);
+  mo.seed = scene.noise.seed;
+  mo.threads = o.threads;
+  mo.frame_stride = o.stride;
+  mo.samples_override = o.samples;
+  return mo;
 }
 
 // Monte Carlo uncertainty (GUM Supplement 1): trials reuse the ideal hits unless the scene asks
 // for instance variation.
 void run_mc(const Options& o, SceneRun& s) {
-  const sim::Scene& scene = s.scene;
-  const sim::Simulator& simulator = *s.prepared.simulator;
-  const std::vector<sim::CameraModel>& cameras = s.prepared.cameras;
-  const sim::LaserModel& laser = s.prepared.laser;
-  const sim::Trajectory& trajectory = s.prepared.trajectory;
-  const std::string& mc = o.mc;
-  const sim::ScanResult& result = s.result;
-  std::optional<uncertainty::UncertaintyResult>& uncertainty = s.uncertainty_result;
-  if (!mc.empty()) {
-    if (scene.features.empty())
-      throw sim::InputError(fmt::format("{}: --mc needs at least one [[feature]] in the scene", scene.file.string()));
-    uncertainty::McOptions mo;
-    if (mc == "auto") {
-      mo.adaptive = true;
-    } else {
-      std::size_t used = 0;
-      long long n = 0;
-      try {
-        n = std::stoll(mc, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used != mc.size() || n < 2 || n > 10'000'000)
-        throw sim::InputError(fmt::format("--mc: '{}' is not a trial count from 2 to 10000000 or 'auto'", mc));
-      mo.trials = static_cast<std::size_t>(n);
-    }
-    if (o.mc_digits > 0) mo.ndig = o.mc_digits;
-    if (o.mc_batch > 0) mo.batch_trials = static_cast<std::size_t>(o.mc_batch);
-    mo.seed = scene.noise.seed;
-    mo.threads = o.threads;
-    mo.frame_stride = o.stride;
-    mo.samples_override = o.samples;
-    uncertainty = uncertainty::run_uncertainty(simulator, result, cameras, laser, trajectory, scene, mo);
-  }
+  if (o.mc.empty()) return;
+  if (s.scene.features.empty())
+    throw sim::InputError(fmt::format("{}: --mc needs at least one [[feature]] in the scene", s.scene.file.string()));
+  const uncertainty::McOptions mo = mc_options(o, s.scene);
+  const sim::PreparedScene& p = s.prepared;
+  s.uncertainty_result =
+      uncertainty::run_uncertainty(*p.simulator, s.result, p.cameras, p.laser, p.trajectory, s.scene, mo);
+}
+
+// metrics.json: the metrics, the requirement checks and (peaks) --peaks' detection.
+nlohmann::json metrics_document(const Options& o, const SceneRun& s, bool peaks) {
+  nlohmann::json mj = sim::metrics_json(s.result.metrics);
+  if (peaks && s.peak_stats) mj["peak_detection"] = peak_json(*s.peak_stats, s.line_diagnostics, o.peaks, s.peaks_s);
+  nlohmann::json req = nlohmann::json::object();
+  mj["requirements_met"] = check_requirements(s.result.metrics, s.scene, false, req);
+  mj["requirements"] = req;
+  return mj;
 }
 
 // --out: the whole output set, published at once (sim::OutputSet).
 void write_outputs(const Options& o, const catalog::Catalog& catalog, const std::filesystem::path& out_path,
                    clock_type::time_point t0, SceneRun& s) {
+  if (out_path.empty()) return;
+  const sim::PreparedScene& p = s.prepared;
   const sim::Scene& scene = s.scene;
-  const sim::Simulator& simulator = *s.prepared.simulator;
-  const std::vector<sim::CameraModel>& cameras = s.prepared.cameras;
-  const sim::LaserModel& laser = s.prepared.laser;
-  const sim::Trajectory& trajectory = s.prepared.trajectory;
-  const std::string& peaks = o.peaks;
-  sim::ScanResult& result = s.result;
-  const std::vector<sim::MeasuredPoint>& measured = s.measured;
-  const std::vector<double>& v_detected = s.v_detected;
-  const std::vector<double>& peak_error_px = s.peak_error_px;
-  const std::optional<sim::PeakErrorStats>& peak_stats = s.peak_stats;
-  const double peaks_s = s.peaks_s;
-  const std::optional<uncertainty::UncertaintyResult>& uncertainty = s.uncertainty_result;
-  const sim::MeasureRange measure_block = [&](std::size_t first, std::size_t last, sim::MeasuredPoint* dst) {
-    if (!v_detected.empty())
-      sim::measure_range_detected(simulator, result, cameras, laser, trajectory, scene.noise, scene.noise.seed,
-                                  v_detected, first, last, dst);
-    else
-      simulator.measure_range(result, cameras, laser, trajectory, scene.noise, scene.noise.seed, first, last, dst);
+  const sim::MeasureRange block = [&s](std::size_t first, std::size_t last, sim::MeasuredPoint* dst) {
+    measure_block(s, first, last, dst);
   };
-  if (!out_path.empty()) {
-    sim::OutputSet out(out_path, "lts-sim");
-    out.add("points.ply", [&](std::ostream& os) {
-      sim::write_points_ply(os, result, measure_block, cameras, peak_stats ? &peak_error_px : nullptr);
-    }, true);
-    out.add("sensor.json", [&](std::ostream& os) { os << sim::sensor_json(cameras, laser).dump(2) << "\n"; });
-    out.add("coverage.ply", [&](std::ostream& os) { sim::write_coverage_ply(os, simulator, result); }, true);
-    // The frames drawn from the stripe image's radiometric rendering (lts/sim/stripe_image.hpp).
-    const sim::StripeSpec frame_stripe = scene.image_frames.empty() ? sim::StripeSpec{} : sim::stripe_spec(scene, catalog);
-    for (int f : scene.image_frames) {
-      if (f >= static_cast<int>(trajectory.frames.size()))
-        throw sim::InputError(fmt::format("{}: [output] images: frame {} is past the last frame ({})",
-                                          scene.file.string(), f, trajectory.frames.size() - 1));
-      for (std::size_t c = 0; c < cameras.size(); ++c)
-        out.add(fmt::format("frame{:05d}_cam{}.png", f, c), [&, f, c](std::ostream& os) {
-          sim::write_frame_png(os, sim::render_frame(result, cameras, laser, trajectory, simulator, frame_stripe,
-                                                     scene.noise.seed, f, static_cast<int>(c)));
-        }, true);
-    }
-    if (uncertainty)
-      for (const auto& file : uncertainty::uncertainty_files(*uncertainty))
-        out.add(file.first, [&file](std::ostream& os) { os << file.second; }, true);
-    result.metrics.seconds.total = since(t0);
-    nlohmann::json mj = sim::metrics_json(result.metrics);
-    if (peak_stats) mj["peak_detection"] = peak_json(*peak_stats, s.line_diagnostics, peaks, peaks_s);
-    nlohmann::json req = nlohmann::json::object();
-    mj["requirements_met"] = check_requirements(result.metrics, scene, false, req);
-    mj["requirements"] = req;
-    out.add("metrics.json", [&](std::ostream& os) { os << mj.dump(2) << "\n"; });
-    {
-      const apps::CommitGuard guard;  // interruption cleanup (output_run.hpp)
-      out.commit();
-    }
+  sim::OutputSet out(out_path, "lts-sim");
+  out.add("points.ply", [&](std::ostream& os) {
+    sim::write_points_ply(os, s.result, block, p.cameras, s.peak_stats ? &s.peak_error_px : nullptr);
+  }, true);
+  out.add("sensor.json", [&](std::ostream& os) { os << sim::sensor_json(p.cameras, p.laser).dump(2) << "\n"; });
+  out.add("coverage.ply", [&](std::ostream& os) { sim::write_coverage_ply(os, *p.simulator, s.result); }, true);
+  // The frames drawn from the stripe image's radiometric rendering (lts/sim/stripe_image.hpp).
+  const sim::StripeSpec frame_stripe = scene.image_frames.empty() ? sim::StripeSpec{} : sim::stripe_spec(scene, catalog);
+  for (int f : scene.image_frames) {
+    if (f >= static_cast<int>(p.trajectory.frames.size()))
+      throw sim::InputError(fmt::format("{}: [output] images: frame {} is past the last frame ({})",
+                                        scene.file.string(), f, p.trajectory.frames.size() - 1));
+    for (std::size_t c = 0; c < p.cameras.size(); ++c)
+      out.add(fmt::format("frame{:05d}_cam{}.png", f, c), [&, f, c](std::ostream& os) {
+        sim::write_frame_png(os, sim::render_frame(s.result, p.cameras, p.laser, p.trajectory, *p.simulator,
+                                                   frame_stripe, scene.noise.seed, f, static_cast<int>(c)));
+      }, true);
   }
+  if (s.uncertainty_result)
+    for (const auto& file : uncertainty::uncertainty_files(*s.uncertainty_result))
+      out.add(file.first, [&file](std::ostream& os) { os << file.second; }, true);
+  s.result.metrics.seconds.total = since(t0);
+  const nlohmann::json mj = metrics_document(o, s, true);
+  out.add("metrics.json", [&](std::ostream& os) { os << mj.dump(2) << "\n"; });
+  const apps::CommitGuard guard;  // interruption cleanup (output_run.hpp)
+  out.commit();
 }
 
 // --report: the one HTML file.
 void write_report(const Options& o, const SceneRun& s) {
+  if (o.report_path.empty()) return;
   const sim::Scene& scene = s.scene;
-  const sim::Simulator& simulator = *s.prepared.simulator;
-  const std::vector<sim::CameraModel>& cameras = s.prepared.cameras;
-  const sim::LaserModel& laser = s.prepared.laser;
-  const sim::Trajectory& trajectory = s.prepared.trajectory;
-  const std::string& report_path = o.report_path;
-  const sim::ScanResult& result = s.result;
-  const std::optional<uncertainty::UncertaintyResult>& uncertainty = s.uncertainty_result;
-  if (!report_path.empty()) {
-    apps::report::Input in;
-    in.program = "lts-sim";
-    in.title = scene.file.string();
-    nlohmann::json mj = sim::metrics_json(result.metrics);
-    nlohmann::json rq = nlohmann::json::object();
-    mj["requirements_met"] = check_requirements(result.metrics, scene, false, rq);
-    mj["requirements"] = rq;
-    in.request = {{"scene", scene.file.string()}, {"part", scene.part_mesh.string()}, {"requirements", rq}};
-    in.metrics = mj;
-    in.extra = {{"scene.toml", sim::scene_to_toml(scene)}};
-    if (uncertainty)
-      for (const auto& file : uncertainty::uncertainty_files(*uncertainty))
-        if (file.first == "uncertainty.json") in.uncertainty = nlohmann::json::parse(file.second, nullptr, false);
-    apps::report::Run run;
-    run.simulator = &simulator;
-    run.cameras = &cameras;
-    run.laser = &laser;
-    run.trajectory = &trajectory;
-    run.result = &result;
-    run.housing = scene.housing;
-    run.coverage_target = scene.coverage.target;
-    run.laser_sigma_px = scene.noise.laser_sigma_px;
-    if (uncertainty && !uncertainty->samples.empty()) {
-      run.sample_std_mm.emplace();
-      for (const auto& smp : uncertainty->samples) run.sample_std_mm->push_back(smp.std_mm);
-      run.sample_std_trials = std::min(uncertainty::McOptions{}.sample_std_trials, uncertainty->trials);  // mo keeps the default
-    }
-    in.run = run;
-    apps::report::write(report_path, in);
+  const std::optional<uncertainty::UncertaintyResult>& u = s.uncertainty_result;
+  apps::report::Input in;
+  in.program = "lts-sim";
+  in.title = scene.file.string();
+  in.metrics = metrics_document(o, s, false);
+  in.request = {{"scene", scene.file.string()}, {"part", scene.part_mesh.string()},
+                {"requirements", in.metrics["requirements"]}};
+  in.extra = {{"scene.toml", sim::scene_to_toml(scene)}};
+  if (u)
+    for (const auto& file : uncertainty::uncertainty_files(*u))
+      if (file.first == "uncertainty.json") in.uncertainty = nlohmann::json::parse(file.second, nullptr, false);
+  apps::report::Run run;
+  run.simulator = s.prepared.simulator.get();
+  run.cameras = &s.prepared.cameras;
+  run.laser = &s.prepared.laser;
+  run.trajectory = &s.prepared.trajectory;
+  run.result = &s.result;
+  run.housing = scene.housing;
+  run.coverage_target = scene.coverage.target;
+  run.laser_sigma_px = scene.noise.laser_sigma_px;
+  if (u && !u->samples.empty()) {
+    run.sample_std_mm.emplace();
+    for (const auto& smp : u->samples) run.sample_std_mm->push_back(smp.std_mm);
+    run.sample_std_trials = std::min(uncertainty::McOptions{}.sample_std_trials, u->trials);  // mo keeps the default
   }
+  in.run = run;
+  apps::report::write(o.report_path, in);
 }
 
 // stdout: metrics.json (--json) or the summary, the requirement checks and the uncertainty table.
 void print_results(const Options& o, const SceneRun& s) {
-  const sim::Scene& scene = s.scene;
-  const bool json = o.json;
-  const std::string& peaks = o.peaks;
-  const sim::ScanResult& result = s.result;
-  const std::optional<sim::PeakErrorStats>& peak_stats = s.peak_stats;
-  const double peaks_s = s.peaks_s;
-  const std::optional<uncertainty::UncertaintyResult>& uncertainty = s.uncertainty_result;
-  nlohmann::json req = nlohmann::json::object();
-  if (json) {
-    nlohmann::json mj = sim::metrics_json(result.metrics);
-    if (peak_stats) mj["peak_detection"] = peak_json(*peak_stats, s.line_diagnostics, peaks, peaks_s);
-    mj["requirements_met"] = check_requirements(result.metrics, scene, false, req);
-    mj["requirements"] = req;
-    std::cout << mj.dump(2) << "\n";
-  } else {
-    print_summary(result.metrics, scene);
-    if (peak_stats)
-      fmt::print("  {:<22} {:.4f} / {:.4f} px (mean {:+.4f} px; {} columns, {} without a peak, {} saturated; "
-                 "line sigma {:.2f} px; {:.3f} s)\n",
-                 fmt::format("peaks {} |err| med/p95", peaks), peak_stats->median_abs_px, peak_stats->p95_abs_px,
-                 peak_stats->mean_px, peak_stats->detected, peak_stats->missed, s.line_diagnostics.saturated,
-                 s.line_diagnostics.sigma_median_px, peaks_s);
-    check_requirements(result.metrics, scene, true, req);
-    if (uncertainty) print_uncertainty(*uncertainty);
+  if (o.json) {
+    std::cout << metrics_document(o, s, true).dump(2) << "\n";
+    return;
   }
+  print_summary(s.result.metrics, s.scene);
+  if (const auto& ps = s.peak_stats)
+    fmt::print("  {:<22} {:.4f} / {:.4f} px (mean {:+.4f} px; {} columns, {} without a peak, {} saturated; "
+               "line sigma {:.2f} px; {:.3f} s)\n",
+               fmt::format("peaks {} |err| med/p95", o.peaks), ps->median_abs_px, ps->p95_abs_px, ps->mean_px,
+               ps->detected, ps->missed, s.line_diagnostics.saturated, s.line_diagnostics.sigma_median_px, s.peaks_s);
+  nlohmann::json req = nlohmann::json::object();
+  check_requirements(s.result.metrics, s.scene, true, req);
+  if (s.uncertainty_result) print_uncertainty(*s.uncertainty_result);
 }
 
 // The stages in order: options, output lock and budget, scene, scan, measurement, uncertainty,
@@ -506,14 +449,7 @@ int run(int argc, char** argv) {
   CLI::App app{"lts-sim: occlusion-aware laser triangulation scan simulation of a scene (TOML)"};
   Options o;
   define_options(app, o);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::ParseError& e) {
-    std::fprintf(stderr, "lts-sim: %s (see --help)\n", e.what());
-    return 2;
-  }
+  if (const std::optional<int> done = apps::parse_command_line(app, argc, argv, "lts-sim")) return *done;
 
   // Output set, lock and memory budget (output_run.hpp): checked before any work.
   // The Monte Carlo trials draw each point from the noise model ([noise], eq. 7 or the physics
@@ -561,15 +497,4 @@ int run(int argc, char** argv) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  lts::apps::restart_with_huge_pages(argv);
-  try {
-    return run(argc, argv);
-  } catch (const lts::InputError& e) {  // every library's bad input (docs/ARCHITECTURE.md "Errors")
-    std::fprintf(stderr, "lts-sim: %s\n", e.what());
-    return 2;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "lts-sim: %s\n", e.what());
-    return 1;
-  }
-}
+int main(int argc, char** argv) { return lts::apps::guarded_main(argc, argv, "lts-sim", run, ""); }
