@@ -364,7 +364,8 @@ void define_output_options(CLI::App& app, Options& o) {
   app.add_option("--json", o.json_path, "write the ranking, dropped pairs and settings as JSON");
   app.add_option("--out", o.out_dir, "folder: the winner's scene.toml (lts-sim runs it) and that run's outputs "
                                    "(replaced as a whole set; other files in it are kept)");
-  app.add_option("--max-memory", o.max_memory, "refuse a scan estimated to need more (e.g. 4G; default: what is available)");
+  app.add_option("--max-memory", o.max_memory, "refuse a scan estimated to need more, and stop a STEP/IGES tessellation "
+                                               "that takes more (e.g. 4G; default: what is available)");
   app.add_option("--pareto", o.pareto_path, "speed-accuracy front as SVG (and the CSV beside it)");
   app.add_option("--report", o.report_path, "one self-contained HTML file: the request, the ranking and its margins, the "
                                           "winner's station to scale, its coverage maps, the front, a 3D view");

@@ -167,7 +167,8 @@ void define_options(CLI::App& app, Options& o) {
   app.add_option("scene", o.scene_path, "scene file (TOML; keys in README.md)")->required();
   app.add_option("--out", o.out_dir, "folder for points.ply, sensor.json, metrics.json, coverage.ply, images, manifest.json "
                                      "(replaced as a whole set; other files in it are kept)");
-  app.add_option("--max-memory", o.max_memory, "refuse a scan estimated to need more (e.g. 4G; default: what is available)");
+  app.add_option("--max-memory", o.max_memory, "refuse a scan estimated to need more, and stop a STEP/IGES tessellation "
+                                               "that takes more (e.g. 4G; default: what is available)");
   app.add_flag("--json", o.json, "print metrics.json on stdout instead of the summary");
   app.add_option("--report", o.report_path, "one self-contained HTML file: the scene's requirements and metrics, the "
                                             "station to scale, the coverage and ps_z maps, a 3D view");
@@ -470,7 +471,11 @@ int run(int argc, char** argv) {
   const auto t0 = clock_type::now();
   const catalog::Catalog catalog =
       o.catalog_dir.empty() ? catalog::Catalog::builtin() : catalog::Catalog::load_dir(o.catalog_dir);
-  const sim::Scene scene = sim::read_scene(o.scene_path, catalog);
+  sim::Scene scene = sim::read_scene(o.scene_path, catalog);
+  // --max-memory bounds the CAD mesher too (as in lts-design): a STEP/IGES part or fixture meshed
+  // too finely is stopped, naming its deflection, before it takes the machine's memory.
+  scene.part_units.max_memory_bytes = memory_budget;
+  for (auto& f : scene.fixtures) f.units.max_memory_bytes = memory_budget;
   uncertainty::check_features(scene);  // the [[feature]] kinds, against lts_uncertainty's table
   if (o.list_groups) {
     print_groups(scene);

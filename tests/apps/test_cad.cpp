@@ -1,11 +1,13 @@
 // End-to-end: lts-design and lts-sim on real CAD files (occt-misc, gmsh-doc; scripts/install-deps.sh):
-// the part's size line, --list-groups, --units, and a design or the binding constraint.
+// the part's size line, --list-groups, --units, a design or the binding constraint, and the
+// mesher's memory budget (--max-memory) in both programs.
 #include <doctest/doctest.h>
 
 #include <sys/wait.h>
 
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <string>
 
 namespace {
@@ -68,4 +70,32 @@ TEST_CASE("lts-design on hammer.iges: 38 m in the file's own mm, warned, scaled 
   const Out s = run("lts-design --part " + kHammer + " --pz 2 --deflection 20 -q --cameras basler-daa1440-220um --no-refine --scale 0.01");
   CHECK(s.text.find("size 131.8 x 42.88 x 384.3 mm") != std::string::npos);
   CHECK(s.text.find("warning") == std::string::npos);
+}
+
+TEST_CASE("lts-sim --max-memory stops the CAD mesher: screw.step at 0.0003 mm refused at a 2 MB budget, met at 2 GB") {
+  if (!std::filesystem::exists(kScrew)) return;
+  // screw.step at 0.0003 mm is about 106 k triangles, which OpenCASCADE's mesher builds with some
+  // 40 MB more resident memory (tests/cad/test_cad_import.cpp, bench_cad): 2 MB over what lts-sim
+  // holds must stop it, whether the part is only listed or scanned; 2 GB must not.
+  const std::filesystem::path scene = std::string(LTS_BINARY_DIR) + "/test_cad_max_memory.toml";
+  {
+    std::ofstream f(scene);
+    f << "[part]\nmesh = \"" << kScrew << "\"\ndeflection_mm = 0.0003\n\n"
+      << "[[laser]]\norigin_mm = [0, 0, 400]\nfan_deg = 30\nsamples = 256\n\n"
+      << "[[camera]]\ncamera = \"basler-aca1300-200um\"\nlens = \"computar-m1614-mp2\"\nstandoff_mm = 320\n"
+      << "tilt_deg = 30\nside = \"-y\"\ntarget_mm = [0, 0, 20]\n\n"
+      << "[motion]\nspeed_mm_s = 40\naccel_mm_s2 = 1000\nframe_rate_hz = 200\n";
+  }
+  const std::string stopped = "lts-sim: " + kScrew + ": tessellating at a deflection of 0.0003 mm was stopped at ";
+  for (const char* how : {" --list-groups", " --json -q"}) {
+    CAPTURE(how);
+    const Out tight = run("lts-sim " + scene.string() + how + " --max-memory 2M");
+    CHECK(tight.status == 2);
+    CHECK(tight.text.find(stopped) != std::string::npos);
+    CHECK(tight.text.find("--max-memory") != std::string::npos);
+  }
+  const Out roomy = run("lts-sim " + scene.string() + " --list-groups --max-memory 2G");
+  CHECK(roomy.status == 0);
+  CHECK(roomy.text.find("the product name/face10 ") != std::string::npos);
+  std::filesystem::remove(scene);
 }
