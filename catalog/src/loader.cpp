@@ -176,6 +176,18 @@ class Entry {
     }
   }
 
+  // The keys every device ends with, then the end of the entry: its price (price_eur needs
+  // price_source, the URL and date it was read from), its provenance, and any key not read is
+  // unknown.
+  template <class Device>
+  void finish(Device& d) {
+    d.price_eur = number("price_eur", false, 0, true, 1e7, "EUR");
+    d.price_source = optional_string("price_source").value_or("");
+    provenance(d.source, d.checked, d.unverified);
+    reject_unknown_keys();
+    if (d.price_eur && d.price_source.empty()) fail(raw("price_eur"), "key 'price_eur' needs 'price_source' (URL and date)");
+  }
+
   const toml::node* raw(std::string_view key) { return node(key, false); }
 
   // Any key not read is unknown; report the first one in file order.
@@ -285,12 +297,8 @@ Camera read_camera(Entry& e) {
   c.interface = e.optional_string("interface").value_or("");
   if (const auto v = e.numbers("size_mm", 3, 0, true, 2000, "mm"); !v.empty()) c.size_mm = std::array<double, 3>{v[0], v[1], v[2]};
   c.mass_g = e.number("mass_g", false, 0, true, 1e5, "g");
-  c.price_eur = e.number("price_eur", false, 0, true, 1e7, "EUR");
-  c.price_source = e.optional_string("price_source").value_or("");
-  e.provenance(c.source, c.checked, c.unverified);
-  e.reject_unknown_keys();
+  e.finish(c);
 
-  if (c.price_eur && c.price_source.empty()) e.fail(e.raw("price_eur"), "key 'price_eur' needs 'price_source' (URL and date)");
   const double full_frame_us = 1e6 / c.fps_full_hz;
   if (c.frame_overhead_us >= full_frame_us) {
     e.fail(nullptr, fmt::format("frame_overhead_us = {} must be below the full frame time 1e6/fps_full_hz = {:.4g} us",
@@ -369,11 +377,7 @@ Lens read_lens(Entry& e) {
   l.mod_mm = e.required_number("mod_mm", 0, true, 1e5, "mm");
   l.distortion_pct = e.number("distortion_pct", false, 0, false, 100, "%");
   l.scheimpflug_adapter = e.boolean("scheimpflug_adapter");
-  l.price_eur = e.number("price_eur", false, 0, true, 1e7, "EUR");
-  l.price_source = e.optional_string("price_source").value_or("");
-  e.provenance(l.source, l.checked, l.unverified);
-  e.reject_unknown_keys();
-  if (l.price_eur && l.price_source.empty()) e.fail(e.raw("price_eur"), "key 'price_eur' needs 'price_source' (URL and date)");
+  e.finish(l);
   if (l.f_number_max < l.f_number_min) {
     e.fail(nullptr, fmt::format("f_number_max = {} is below f_number_min = {}", l.f_number_max, l.f_number_min));
   }
@@ -400,11 +404,7 @@ Laser read_laser(Entry& e) {
     }
   }
   l.power_options_mw = e.numbers("power_options_mw", 0, 0, true, 1e5, "mW");
-  l.price_eur = e.number("price_eur", false, 0, true, 1e7, "EUR");
-  l.price_source = e.optional_string("price_source").value_or("");
-  e.provenance(l.source, l.checked, l.unverified);
-  e.reject_unknown_keys();
-  if (l.price_eur && l.price_source.empty()) e.fail(e.raw("price_eur"), "key 'price_eur' needs 'price_source' (URL and date)");
+  e.finish(l);
   return l;
 }
 
@@ -425,11 +425,7 @@ Axis read_axis(Entry& e) {
   a.travel = e.required_number("travel", 0, false, 1e5, "mm or deg, 0 = unlimited");
   a.drive = e.optional_string("drive").value_or("");
   a.encoder_resolution = e.number("encoder_resolution", false, 0, true, 100, "mm or deg per count");
-  a.price_eur = e.number("price_eur", false, 0, true, 1e7, "EUR");
-  a.price_source = e.optional_string("price_source").value_or("");
-  e.provenance(a.source, a.checked, a.unverified);
-  e.reject_unknown_keys();
-  if (a.price_eur && a.price_source.empty()) e.fail(e.raw("price_eur"), "key 'price_eur' needs 'price_source' (URL and date)");
+  e.finish(a);
   if (a.accuracy && *a.accuracy < a.repeatability) {
     e.fail(e.raw("accuracy"), fmt::format("accuracy = {} is finer than repeatability = {}", *a.accuracy, a.repeatability));
   }
