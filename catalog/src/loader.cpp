@@ -21,7 +21,8 @@ constexpr double kTableRounding = 0.01;
 
 // Reads one [[camera]] / [[lens]] / ... table on the shared checked reader (lts::TomlTable, which
 // knows each value's line and which keys were consumed, so that any other key is reported as
-// unknown); the catalogue's wording of its messages is here.
+// unknown, and checks numbers and integers against their ranges; the scene's reader is on it
+// too); the catalogue's wording of its messages is here.
 class Entry {
  public:
   Entry(const toml::table& table, std::string file, std::string kind, std::size_t index)
@@ -79,12 +80,12 @@ class Entry {
                                std::string_view unit) {
     const toml::node* n = node(key, required);
     if (!n) return std::nullopt;
+    double v = 0;
+    const TomlTable::Check check = TomlTable::number(*n, lo, lo_open, hi, v);
+    if (check == TomlTable::Check::ok) return v;
     const std::string want = describe(lo, lo_open, hi, unit);
-    if (!n->is_number()) fail(n, fmt::format("key '{}' must be {}, got {}", key, want, type_name(*n)));
-    const double v = *n->value<double>();
-    const bool in = std::isfinite(v) && (lo_open ? v > lo : v >= lo) && v <= hi;
-    if (!in) fail(n, fmt::format("key '{}' must be {}, got {}", key, want, v));
-    return v;
+    if (check == TomlTable::Check::wrong_type) fail(n, fmt::format("key '{}' must be {}, got {}", key, want, type_name(*n)));
+    fail(n, fmt::format("key '{}' must be {}, got {}", key, want, v));
   }
   double required_number(std::string_view key, double lo, bool lo_open, double hi, std::string_view unit) {
     return *number(key, true, lo, lo_open, hi, unit);
@@ -92,11 +93,12 @@ class Entry {
 
   int integer(std::string_view key, std::int64_t lo, std::int64_t hi, std::string_view unit) {
     const toml::node* n = node(key, true);
+    std::int64_t v = 0;
+    const TomlTable::Check check = TomlTable::integer(*n, lo, hi, v);
+    if (check == TomlTable::Check::ok) return static_cast<int>(v);
     const std::string want = fmt::format("an integer in [{}, {}]{}{}", lo, hi, unit.empty() ? "" : " ", unit);
-    if (!n->is_integer()) fail(n, fmt::format("key '{}' must be {}, got {}", key, want, type_name(*n)));
-    const std::int64_t v = *n->value<std::int64_t>();
-    if (v < lo || v > hi) fail(n, fmt::format("key '{}' must be {}, got {}", key, want, v));
-    return static_cast<int>(v);
+    if (check == TomlTable::Check::wrong_type) fail(n, fmt::format("key '{}' must be {}, got {}", key, want, type_name(*n)));
+    fail(n, fmt::format("key '{}' must be {}, got {}", key, want, v));
   }
 
   std::optional<std::string> optional_string(std::string_view key) {
@@ -174,6 +176,18 @@ class Entry {
     }
   }
 
+  // The keys every device ends with, then the end of the entry: its price (price_eur needs
+  // price_source, the URL and date it was read from), its provenance, and any key not read is
+  // unknown.
+  template <class Device>
+  void finish(Device& d) {
+    d.price_eur = number("price_eur", false, 0, true, 1e7, "EUR");
+    d.price_source = optional_string("price_source").value_or("");
+    provenance(d.source, d.checked, d.unverified);
+    reject_unknown_keys();
+    if (d.price_eur && d.price_source.empty()) fail(raw("price_eur"), "key 'price_eur' needs 'price_source' (URL and date)");
+  }
+
   const toml::node* raw(std::string_view key) { return node(key, false); }
 
   // Any key not read is unknown; report the first one in file order.
@@ -186,12 +200,12 @@ class Entry {
 
   double checked_number(std::string_view key, const toml::node& v, double lo, bool lo_open, double hi,
                         std::string_view unit) const {
+    double x = 0;
+    const TomlTable::Check check = TomlTable::number(v, lo, lo_open, hi, x);
+    if (check == TomlTable::Check::ok) return x;
     const std::string want = describe(lo, lo_open, hi, unit);
-    if (!v.is_number()) fail(&v, fmt::format("key '{}' must hold {}, got {}", key, want, type_name(v)));
-    const double x = *v.value<double>();
-    const bool in = std::isfinite(x) && (lo_open ? x > lo : x >= lo) && x <= hi;
-    if (!in) fail(&v, fmt::format("key '{}' must hold {}, got {}", key, want, x));
-    return x;
+    if (check == TomlTable::Check::wrong_type) fail(&v, fmt::format("key '{}' must hold {}, got {}", key, want, type_name(v)));
+    fail(&v, fmt::format("key '{}' must hold {}, got {}", key, want, x));
   }
 
  private:
@@ -208,17 +222,7 @@ class Entry {
     if (!unit.empty()) s += fmt::format(" ({})", unit);
     return s;
   }
-  static std::string type_name(const toml::node& n) {
-    switch (n.type()) {
-      case toml::node_type::string: return "a string";
-      case toml::node_type::integer: return "an integer";
-      case toml::node_type::floating_point: return "a float";
-      case toml::node_type::boolean: return "a boolean";
-      case toml::node_type::array: return "an array";
-      case toml::node_type::table: return "a table";
-      default: return "a date/time";
-    }
-  }
+  static std::string type_name(const toml::node& n) { return TomlTable::type_name(n); }
 
   TomlTable table_;
   std::string kind_;
@@ -293,12 +297,8 @@ Camera read_camera(Entry& e) {
   c.interface = e.optional_string("interface").value_or("");
   if (const auto v = e.numbers("size_mm", 3, 0, true, 2000, "mm"); !v.empty()) c.size_mm = std::array<double, 3>{v[0], v[1], v[2]};
   c.mass_g = e.number("mass_g", false, 0, true, 1e5, "g");
-  c.price_eur = e.number("price_eur", false, 0, true, 1e7, "EUR");
-  c.price_source = e.optional_string("price_source").value_or("");
-  e.provenance(c.source, c.checked, c.unverified);
-  e.reject_unknown_keys();
+  e.finish(c);
 
-  if (c.price_eur && c.price_source.empty()) e.fail(e.raw("price_eur"), "key 'price_eur' needs 'price_source' (URL and date)");
   const double full_frame_us = 1e6 / c.fps_full_hz;
   if (c.frame_overhead_us >= full_frame_us) {
     e.fail(nullptr, fmt::format("frame_overhead_us = {} must be below the full frame time 1e6/fps_full_hz = {:.4g} us",
@@ -377,11 +377,7 @@ Lens read_lens(Entry& e) {
   l.mod_mm = e.required_number("mod_mm", 0, true, 1e5, "mm");
   l.distortion_pct = e.number("distortion_pct", false, 0, false, 100, "%");
   l.scheimpflug_adapter = e.boolean("scheimpflug_adapter");
-  l.price_eur = e.number("price_eur", false, 0, true, 1e7, "EUR");
-  l.price_source = e.optional_string("price_source").value_or("");
-  e.provenance(l.source, l.checked, l.unverified);
-  e.reject_unknown_keys();
-  if (l.price_eur && l.price_source.empty()) e.fail(e.raw("price_eur"), "key 'price_eur' needs 'price_source' (URL and date)");
+  e.finish(l);
   if (l.f_number_max < l.f_number_min) {
     e.fail(nullptr, fmt::format("f_number_max = {} is below f_number_min = {}", l.f_number_max, l.f_number_min));
   }
@@ -408,11 +404,7 @@ Laser read_laser(Entry& e) {
     }
   }
   l.power_options_mw = e.numbers("power_options_mw", 0, 0, true, 1e5, "mW");
-  l.price_eur = e.number("price_eur", false, 0, true, 1e7, "EUR");
-  l.price_source = e.optional_string("price_source").value_or("");
-  e.provenance(l.source, l.checked, l.unverified);
-  e.reject_unknown_keys();
-  if (l.price_eur && l.price_source.empty()) e.fail(e.raw("price_eur"), "key 'price_eur' needs 'price_source' (URL and date)");
+  e.finish(l);
   return l;
 }
 
@@ -433,11 +425,7 @@ Axis read_axis(Entry& e) {
   a.travel = e.required_number("travel", 0, false, 1e5, "mm or deg, 0 = unlimited");
   a.drive = e.optional_string("drive").value_or("");
   a.encoder_resolution = e.number("encoder_resolution", false, 0, true, 100, "mm or deg per count");
-  a.price_eur = e.number("price_eur", false, 0, true, 1e7, "EUR");
-  a.price_source = e.optional_string("price_source").value_or("");
-  e.provenance(a.source, a.checked, a.unverified);
-  e.reject_unknown_keys();
-  if (a.price_eur && a.price_source.empty()) e.fail(e.raw("price_eur"), "key 'price_eur' needs 'price_source' (URL and date)");
+  e.finish(a);
   if (a.accuracy && *a.accuracy < a.repeatability) {
     e.fail(e.raw("accuracy"), fmt::format("accuracy = {} is finer than repeatability = {}", *a.accuracy, a.repeatability));
   }
