@@ -35,6 +35,12 @@ PeakDetector parse_peak_detector(std::string_view s) {
   throw std::invalid_argument("peak detector must be one of \"cog\", \"gauss\", \"zero\" (got \"" + std::string(s) + "\")");
 }
 
+PeakOptions peak_options_for_line(double line_sigma_px) {
+  PeakOptions po;
+  po.zero_smooth_half_width = static_cast<int>(std::lround(0.5 * line_sigma_px));
+  return po;
+}
+
 std::optional<double> peak_cog(std::span<const double> column, double threshold_fraction) {
   if (column.empty()) return std::nullopt;
   const std::size_t k = argmax(column);

@@ -66,32 +66,7 @@ double line_width_seen_mm(double width_mm, double theta_rad, double incidence_ra
   return width_mm * std::abs(std::cos(theta_rad + incidence_rad)) / std::cos(incidence_rad);
 }
 
-double peak_sigma_v_px(PeakDetector d, double line_width_px, double snr) {
-  positive(line_width_px, "line_width_px");
-  positive(snr, "snr");
-  const double s = line_width_px / 4.0;  // 1/e^2 full width = 4 sigma
-  switch (d) {
-    case PeakDetector::centre_of_gravity: {
-      // x = sum k I_k / sum I_k; d x = sum k n_k / sum I_k at the true centre 0, so
-      // var = sigma_n^2 sum k^2 / (sum I_k)^2 with sigma_n = A / snr.
-      const int kmax = std::max(1, static_cast<int>(std::floor(2.0 * s)));
-      double k2 = 0, sum_i = 1.0;  // I_0 / A = 1
-      for (int k = 1; k <= kmax; ++k) {
-        k2 += 2.0 * k * k;
-        sum_i += 2.0 * std::exp(-0.5 * k * k / (s * s));
-      }
-      return std::sqrt(k2) / (snr * sum_i);
-    }
-    case PeakDetector::gaussian_fit:
-      // x = (ln I_-1 - ln I_+1) / (2 (ln I_-1 - 2 ln I_0 + ln I_+1)); the denominator is -2 / s^2
-      // without noise, the numerator (n_-1 - n_+1) / I_1 with I_1 = A exp(-1 / (2 s^2)).
-      return s * s * std::exp(0.5 / (s * s)) / (std::numbers::sqrt2 * snr);
-    case PeakDetector::zero_crossing:
-      // g_k = I_(k+1) - I_(k-1); x = g_0 / (g_0 - g_1), g_0 = n_1 - n_-1, g_1 = -A (1 - exp(-2 / s^2)).
-      return std::numbers::sqrt2 / (snr * (1.0 - std::exp(-2.0 / (s * s))));
-  }
-  return 0;
-}
+// peak_sigma_v_px, peak_bias_px, peak_bias_rms_px, peak_noise_sigma_px: peak_sigma.cpp.
 
 double peak_sigma_v_crb_px(double line_width_px, double snr) {
   positive(line_width_px, "line_width_px");

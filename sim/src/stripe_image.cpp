@@ -339,8 +339,7 @@ std::vector<double> detect_lines(const ScanResult& ideal, const std::vector<Came
         sigma_px[i] = static_cast<float>(p.sigma_px);
         saturated[i] = *std::max_element(col.begin(), col.end()) >= full_scale_dn(spec.cameras[cam]);
       }
-      calc::PeakOptions po;
-      po.zero_smooth_half_width = static_cast<int>(std::lround(0.5 * p.sigma_px));
+      const calc::PeakOptions po = calc::peak_options_for_line(p.sigma_px);
       if (const auto c = calc::detect_peak(detector, col, po)) v[i] = w.first + *c;
     }
   });

@@ -1,7 +1,7 @@
 # End-to-end tests of the programs in build/bin (exit status, messages, outputs).
 file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 if(sources)
-  lts_add_test(test_apps SOURCES ${sources} LIBS nlohmann_json::nlohmann_json)
+  lts_add_test(test_apps SOURCES ${sources} LIBS nlohmann_json::nlohmann_json lts_calc)
   foreach(app lts-calc lts-sim lts-design)
     if(TARGET ${app})
       add_dependencies(test_apps ${app})

@@ -16,50 +16,57 @@ using namespace lts::calc;
 namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
-bool rel_close(double a, double b, double rel) { return std::abs(a - b) <= rel * std::max(std::abs(a), std::abs(b)); }
 
-// The three detectors, written here from their textbook definitions (not from the library), on
-// pixels k = -R..R of a line centred on pixel 0.
-double cog(const std::vector<double>& I, int R, int K) {
-  double s = 0, sx = 0;
-  for (int k = -K; k <= K; ++k) {
-    s += I[k + R];
-    sx += k * I[k + R];
-  }
-  return sx / s;
-}
-double gauss3(const std::vector<double>& I, int R) {
-  const double a = std::log(I[R - 1]), b = std::log(I[R]), c = std::log(I[R + 1]);
-  return 0.5 * (a - c) / (a - 2 * b + c);
-}
-double zero_crossing(const std::vector<double>& I, int R) {
-  // central differences g(k) = I(k+1) - I(k-1); the sign change near 0, linear in between
-  auto g = [&](int k) { return I[k + 1 + R] - I[k - 1 + R]; };
-  const double g0 = g(0);
-  if (g0 >= 0) return g0 / (g0 - g(1));  // crossing in [0, 1]
-  return -1.0 + g(-1) / (g(-1) - g0);    // crossing in [-1, 0]
-}
 
-// The standard deviation of a detector's estimate over n noisy renderings of the line.
-double mc_sigma(PeakDetector d, double w_px, double snr, int n) {
-  const double s = w_px / 4.0;
-  const int R = static_cast<int>(std::ceil(4 * s)) + 3;
-  const int K = std::max(1, static_cast<int>(std::floor(2 * s)));
-  std::mt19937_64 rng(12345);
-  std::normal_distribution<double> N(0.0, 1.0 / snr);  // peak A = 1
+// The model of stripe_noise.hpp written here independently: the pixel integrals of a Gaussian
+// line by std::erf (not the library's tail-wise form), and the three detectors from their textbook
+// definitions (Fisher & Naidu 1996; Blais & Rioux 1986) with lts-sim's options, on the pixels
+// k = -R..R (index k + R).
+std::vector<double> pixels(double s, double phase, int R) {
   std::vector<double> I(2 * R + 1);
-  double sum = 0, sum2 = 0;
-  for (int t = 0; t < n; ++t) {
-    for (int k = -R; k <= R; ++k) I[k + R] = std::exp(-0.5 * k * k / (s * s)) + N(rng);
-    const double x = d == PeakDetector::centre_of_gravity ? cog(I, R, K)
-                     : d == PeakDetector::gaussian_fit    ? gauss3(I, R)
-                                                          : zero_crossing(I, R);
-    sum += x;
-    sum2 += x * x;
-  }
-  const double m = sum / n;
-  return std::sqrt(sum2 / n - m * m);
+  const double A = std::erf(0.5 / (std::numbers::sqrt2 * s));  // the centred line's brightest pixel
+  for (int k = -R; k <= R; ++k)
+    I[k + R] = 0.5 * (std::erf((k + 0.5 - phase) / (std::numbers::sqrt2 * s)) -
+                      std::erf((k - 0.5 - phase) / (std::numbers::sqrt2 * s))) / A;
+  return I;
 }
+int arg_max(const std::vector<double>& I) {
+  int m = 0;
+  for (int i = 1; i < static_cast<int>(I.size()); ++i)
+    if (I[i] > I[m]) m = i;
+  return m;
+}
+// threshold T = max / 2; the run above T around the maximum, weights I - T
+double cog_t(const std::vector<double>& I) {
+  const int m = arg_max(I);
+  const double T = 0.5 * I[m];
+  double sw = 0, swi = 0;
+  for (int i = m; i >= 0 && I[i] > T; --i) sw += I[i] - T, swi += (I[i] - T) * i;
+  for (int i = m + 1; i < static_cast<int>(I.size()) && I[i] > T; ++i) sw += I[i] - T, swi += (I[i] - T) * i;
+  return swi / sw;
+}
+double gauss3_t(const std::vector<double>& I) {
+  const int m = arg_max(I);
+  if (!(I[m - 1] > 0 && I[m + 1] > 0)) return std::nan("");
+  const double a = std::log(I[m - 1]), b = std::log(I[m]), c = std::log(I[m + 1]);
+  return m + 0.5 * (a - c) / (a - 2 * b + c);
+}
+// box filter of 2 h + 1, differences d_i = S_(i+1) - S_i at i + 1/2; the + to - change next to the
+// maximum of S, linear between the two differences
+double zero_t(const std::vector<double>& I, int h) {
+  const int n = static_cast<int>(I.size());
+  std::vector<double> S(n, 0.0);
+  for (int i = h; i < n - h; ++i)
+    for (int j = -h; j <= h; ++j) S[i] += I[i + j] / (2 * h + 1);
+  const int m = arg_max(S);
+  const double dl = S[m] - S[m - 1], dr = S[m + 1] - S[m];  // at m - 1/2 and m + 1/2
+  if (dr > 0) return m + 0.5 + dr / (dr - (S[m + 2] - S[m + 1]));  // (a tie: not met here)
+  return m - 0.5 + dl / (dl - dr);
+}
+double detect_t(PeakDetector d, const std::vector<double>& I, int h) {
+  return d == PeakDetector::centre_of_gravity ? cog_t(I) : d == PeakDetector::gaussian_fit ? gauss3_t(I) : zero_t(I, h);
+}
+int half_width_of(double w) { return static_cast<int>(std::lround(w / 8)); }  // round(sigma / 2)
 
 }  // namespace
 
@@ -79,34 +86,113 @@ TEST_CASE("speckle sigma_z: Dorsch et al. 1994 on the paper's example and the is
   CHECK_THROWS_AS(speckle_sigma_z_mm(-1, 0.01, 0.5), std::invalid_argument);
 }
 
-TEST_CASE("peak detectors: the closed forms against a Monte Carlo of each detector") {
-  // SNR 300: the noise is small enough for the first-order forms (the log and the divisions
-  // linearise well); 40 000 renderings give the standard deviation to 0.35 % (1 sigma); 6 % allows
-  // the second-order terms (largest for the Gaussian fit on the widest line, where the flank
-  // pixels' log is least linear).
-  for (double w : {2.0, 4.0, 6.0, 10.0})
-    for (PeakDetector d : {PeakDetector::centre_of_gravity, PeakDetector::gaussian_fit, PeakDetector::zero_crossing}) {
-      CAPTURE(w);
+TEST_CASE("peak detectors: the bias over the phase against an independent implementation") {
+  // The RMS over 1000 phases (midpoints) of the test's own detectors on its own pixel integrals,
+  // against the library's table (64 phases, interpolated in the width): within 3 % or 5e-4 px (the
+  // centre of gravity's bias jumps where a pixel crosses its threshold, so the quadratures differ
+  // a little). Widths off the table's nodes.
+  for (PeakDetector d : {PeakDetector::centre_of_gravity, PeakDetector::gaussian_fit, PeakDetector::zero_crossing})
+    for (double w : {0.31, 0.5, 0.77, 1.0, 1.3, 2.0, 2.5, 3.3, 4.6, 7.0, 10.0}) {
+      if (d == PeakDetector::gaussian_fit && w < 0.5) continue;  // its neighbours underflow
+      const int R = static_cast<int>(std::ceil(w)) + 6;
+      double b2 = 0;
+      constexpr int kN = 1000;
+      for (int p = 0; p < kN; ++p) {
+        const double phase = (p + 0.5) / kN - 0.5;
+        const double e = detect_t(d, pixels(w / 4, phase, R), half_width_of(w)) - R - phase;
+        b2 += e * e / kN;
+      }
       CAPTURE(to_string(d));
-      const double formula = peak_sigma_v_px(d, w, 300);
-      const double mc = mc_sigma(d, w, 300, 40000);
-      CHECK(rel_close(mc, formula, 0.06));
+      CAPTURE(w);
+      const double lib = peak_bias_rms_px(d, w), mine = std::sqrt(b2);
+      CAPTURE(lib);
+      CAPTURE(mine);
+      CHECK(std::abs(lib - mine) <= std::max(0.03 * mine, 5e-4));
+      // the bias at one phase, the library's direct evaluation against the test's (1e-9 px)
+      const double phase = 0.3;
+      CHECK(std::abs(peak_bias_px(d, w, phase) - (detect_t(d, pixels(w / 4, phase, R), half_width_of(w)) - R - phase)) < 1e-9);
     }
+  // By hand: a line far narrower than a pixel falls in one pixel (its neighbours 0 to a double), so
+  // the centre of gravity and the zero crossing return that pixel's centre, the error -phase, and
+  // the RMS over the phase tends to 1 / sqrt(12) = 0.2887 px (the quantiser's); the fit finds no
+  // peak. A centred line has no bias (symmetry).
+  CHECK(peak_bias_px(PeakDetector::centre_of_gravity, 0.01, 0.3) == doctest::Approx(-0.3).epsilon(1e-12).scale(0));
+  CHECK(peak_bias_px(PeakDetector::zero_crossing, 0.01, 0.3) == doctest::Approx(-0.3).epsilon(1e-12).scale(0));
+  CHECK(std::isnan(peak_bias_px(PeakDetector::gaussian_fit, 0.01, 0.3)));
+  for (PeakDetector d : {PeakDetector::centre_of_gravity, PeakDetector::gaussian_fit, PeakDetector::zero_crossing})
+    CHECK(std::abs(peak_bias_px(d, 2.0, 0.0)) < 1e-12);
+  CHECK(peak_bias_rms_px(PeakDetector::centre_of_gravity, kMinLineWidthPx) > 0.26);
+  CHECK(peak_bias_rms_px(PeakDetector::centre_of_gravity, kMinLineWidthPx) < 1 / std::sqrt(12.0));
+  CHECK_THROWS_AS(peak_bias_px(PeakDetector::zero_crossing, 2.0, 0.6), std::invalid_argument);
 }
 
-TEST_CASE("peak detectors: hand values, scaling with snr, and the Cramer-Rao floor") {
-  // w = 4 px, s = 1: Gaussian fit s^2 e^(1/2) / sqrt 2 = 1.16582; zero crossing
-  // sqrt 2 / (1 - e^-2) = 1.63556; cog K = 2: sqrt(10) / (1 + 2 e^-1/2 + 2 e^-2) = 1.27320.
-  CHECK(peak_sigma_v_px(PeakDetector::gaussian_fit, 4, 1) == doctest::Approx(1.16582).epsilon(1e-5).scale(0));
-  CHECK(peak_sigma_v_px(PeakDetector::zero_crossing, 4, 1) == doctest::Approx(1.63556).epsilon(1e-5).scale(0));
-  CHECK(peak_sigma_v_px(PeakDetector::centre_of_gravity, 4, 1) == doctest::Approx(1.27320).epsilon(1e-5).scale(0));
-  CHECK(peak_sigma_v_px(PeakDetector::gaussian_fit, 4, 100) == doctest::Approx(0.0116582).epsilon(1e-5).scale(0));
-  // CRB at s = 1: sqrt(2 / sqrt pi) = 1.06225; the (nearly unbiased) fit and zero crossing stay above
+TEST_CASE("peak detectors: sigma_v against a Monte Carlo of the model over phase and noise") {
+  // The model itself (white noise A / snr at every pixel, the column clipped at 0, a uniform
+  // phase), drawn here with the standard library's generator on the test's own pixel integrals
+  // and detectors: the RMS of (detected - true) over the columns with a peak against
+  // peak_sigma_v_px, within 20 % over w 0.5-10 px and snr 10-1000. 6000 columns per cell: the
+  // RMS to about 1-2 %.
+  std::mt19937_64 rng(2026);
+  std::uniform_real_distribution<double> U(-0.5, 0.5);
+  std::normal_distribution<double> N(0.0, 1.0);
+  double worst = 0;
+  for (PeakDetector d : {PeakDetector::centre_of_gravity, PeakDetector::gaussian_fit, PeakDetector::zero_crossing})
+    for (double w : {0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 10.0})
+      for (double snr : {10.0, 30.0, 100.0, 1000.0}) {
+        const int R = static_cast<int>(std::ceil(w)) + 6;
+        double se = 0;
+        int n = 0;
+        for (int t = 0; t < 6000; ++t) {
+          const double phase = U(rng);
+          std::vector<double> I = pixels(w / 4, phase, R);
+          for (double& x : I) x = std::max(0.0, x + N(rng) / snr);
+          const double x = detect_t(d, I, half_width_of(w));
+          if (std::isnan(x)) continue;
+          se += (x - R - phase) * (x - R - phase);
+          ++n;
+        }
+        const double mc = std::sqrt(se / n), model = peak_sigma_v_px(d, w, snr);
+        CAPTURE(to_string(d));
+        CAPTURE(w);
+        CAPTURE(snr);
+        CAPTURE(mc);
+        CAPTURE(model);
+        REQUIRE(n > 1000);
+        CHECK(std::abs(model / mc - 1) < 0.20);
+        worst = std::max(worst, std::abs(model / mc - 1));
+      }
+  MESSAGE("worst |model / Monte Carlo - 1| = " << worst);
+}
+
+TEST_CASE("peak detectors: the parts of sigma_v, the noise's scaling and the Cramer-Rao floor") {
+  for (PeakDetector d : {PeakDetector::centre_of_gravity, PeakDetector::zero_crossing})
+    for (double w : {0.5, 1.0, 3.0, 8.0}) {
+      // sigma_v^2 = bias_rms^2 + noise^2 from snr 100 up (below it the Monte Carlo's ratio to
+      // this, within 15 % of 1 at w 0.5-8 px), the noise part as 1 / snr
+      const double b = peak_bias_rms_px(d, w), n = peak_noise_sigma_px(d, w, 200);
+      CHECK(peak_sigma_v_px(d, w, 200) == doctest::Approx(std::hypot(b, n)).epsilon(1e-12).scale(0));
+      CHECK(peak_noise_sigma_px(d, w, 2000) == doctest::Approx(n / 10).epsilon(1e-12).scale(0));
+      const double fo = std::hypot(b, 2.0 * n);  // at snr 100
+      CHECK(std::abs(peak_sigma_v_px(d, w, 100) / fo - 1) < 1e-12);
+      const double fo20 = std::hypot(b, 10 * n);
+      CHECK(std::abs(peak_sigma_v_px(d, w, 20) / fo20 - 1) < 0.15);
+    }
+  // A wide line: the 3-point fit's noise at a centred phase is s'^2 e^(1 / 2 s'^2) / (sqrt 2 snr)
+  // (the log-parabola's first-order propagation) with s'^2 = s^2 + 1/12 the pixel-integrated
+  // line's variance; over the phase it is larger (the three pixels off-centre), by 1.0-1.5.
+  const double sp2 = 100.0 / 16 + 1.0 / 12;
+  const double centred = sp2 * std::exp(0.5 / sp2) / std::sqrt(2.0);
+  CHECK(peak_noise_sigma_px(PeakDetector::gaussian_fit, 10, 1) > centred);
+  CHECK(peak_noise_sigma_px(PeakDetector::gaussian_fit, 10, 1) < 1.5 * centred);
+  // The Cramer-Rao bound at s = 1: sqrt(2 / sqrt pi) = 1.06225; the noise parts stay above it
   CHECK(peak_sigma_v_crb_px(4, 1) == doctest::Approx(1.06225).epsilon(1e-5).scale(0));
   for (double w = 2; w <= 10; w += 0.5) {
-    CHECK(peak_sigma_v_px(PeakDetector::gaussian_fit, w, 50) > peak_sigma_v_crb_px(w, 50));
-    CHECK(peak_sigma_v_px(PeakDetector::zero_crossing, w, 50) > peak_sigma_v_crb_px(w, 50));
+    CHECK(peak_noise_sigma_px(PeakDetector::gaussian_fit, w, 50) > peak_sigma_v_crb_px(w, 50));
+    CHECK(peak_noise_sigma_px(PeakDetector::zero_crossing, w, 50) > peak_sigma_v_crb_px(w, 50));
+    CHECK(peak_noise_sigma_px(PeakDetector::centre_of_gravity, w, 50) > peak_sigma_v_crb_px(w, 50));
   }
+  // Narrower than the model's floor: as the floor
+  CHECK(peak_sigma_v_px(PeakDetector::centre_of_gravity, 0.1, 70) == peak_sigma_v_px(PeakDetector::centre_of_gravity, kMinLineWidthPx, 70));
   CHECK(parse_peak_detector("gauss") == PeakDetector::gaussian_fit);
   CHECK_THROWS_AS(parse_peak_detector("max"), std::invalid_argument);
   CHECK_THROWS_AS(peak_sigma_v_px(PeakDetector::gaussian_fit, 0, 10), std::invalid_argument);

@@ -10,9 +10,11 @@
 #include <cstdio>
 #include <cstdlib>
 #include <numbers>
+#include <string>
 #include <vector>
 
 #include "lts/calc/peak_detect.hpp"
+#include "lts/calc/stripe_noise.hpp"
 #include "lts/sim/stripe_image.hpp"
 
 using lts::calc::PeakDetector;
@@ -173,4 +175,66 @@ TEST_CASE("peak detectors on rendered columns: random error against the error pr
                       sd, expected, sd / expected);
       }
     }
+}
+
+TEST_CASE("peak detectors on rendered columns: sigma_v of a point of unknown phase against calc::peak_sigma_v_px") {
+  // The physics model's sigma_v (calc/stripe_noise.hpp: the bias over a uniform sub-pixel phase and
+  // the noise, white at A / snr with A the centred line's brightest pixel) against the detectors run
+  // on columns the renderer draws (pixel integrals of fill factor 1, Poisson shot noise, Gaussian
+  // read noise, clipping at 0 and the full well, quantisation), at phases spread uniformly over a
+  // pixel (the golden-ratio sequence) and independent noise draws: the RMS of detected - true over
+  // the columns with a peak, within 20 % over widths 0.5-10 px and snr 10-1000. The sensor's read
+  // noise is set so that the brightest pixel's noise is A / snr with shot noise under 1 % of its
+  // variance (the model's white noise); 10^12 e full well and 40 bits keep clipping and the
+  // quantisation step (0.9 e) out of it. 3000 columns a cell: the RMS to about 2 %.
+  // With the model before the bias was in it (sigma_v the noise of a centred line alone, and a
+  // 1 px floor) this fails at 93 of the 108 cells (e.g. the centre of gravity at w = 1 px, snr
+  // 1000: 0.0014 px against a rendered 0.22 px).
+  const double a_e = 1e8;  // the centred line's brightest pixel, electrons
+  const PeakDetector dets[3] = {PeakDetector::centre_of_gravity, PeakDetector::gaussian_fit, PeakDetector::zero_crossing};
+  constexpr int kColumns = 3000;
+  double worst = 0;
+  for (double snr : {10.0, 30.0, 100.0, 1000.0}) {
+    lts::sim::StripeCamera sensor;
+    sensor.full_well_e = 1e12;
+    sensor.bit_depth = 40;
+    sensor.read_noise_e = std::sqrt((a_e / snr) * (a_e / snr) - a_e);
+    for (double width_px : {0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 10.0})
+      for (int d = 0; d < 3; ++d) {
+        const double s = width_px / 4;
+        const lts::calc::PeakOptions po = lts::calc::peak_options_for_line(s);
+        const int half = static_cast<int>(std::ceil(4 * s)) + 4;
+        const lts::sim::RowWindow w{40 - half, 2 * half + 1};
+        std::vector<double> col(static_cast<std::size_t>(w.count));
+        double se = 0;
+        int n = 0;
+        for (int t = 0; t < kColumns; ++t) {
+          lts::sim::ColumnProfile p;
+          p.sigma_px = s;
+          p.v_px = 40 + std::fmod(0.6180339887498949 * t, 1.0) - 0.5;
+          p.peak_e = a_e / (std::sqrt(2 * std::numbers::pi) * s * (2 * phi(0.5 / s) - 1));
+          lts::sim::render_column(p, sensor, w, 777 + d, static_cast<std::uint64_t>(t), col);
+          if (const auto x = lts::calc::detect_peak(dets[d], col, po)) {
+            const double e = w.first + *x - p.v_px;
+            se += e * e;
+            ++n;
+          }
+        }
+        const double rendered = std::sqrt(se / n), model = lts::calc::peak_sigma_v_px(dets[d], width_px, snr);
+        CAPTURE(width_px);
+        CAPTURE(snr);
+        CAPTURE(lts::calc::to_string(dets[d]));
+        CAPTURE(rendered);
+        CAPTURE(model);
+        CAPTURE(n);
+        REQUIRE(n >= kColumns / 4);  // the 3-point fit misses most columns of the narrowest lines at low snr
+        CHECK(std::abs(model / rendered - 1) < 0.20);
+        worst = std::max(worst, std::abs(model / rendered - 1));
+        if (std::getenv("LTS_PRINT_VALIDATION"))
+          std::printf("sigma_v: width %4.1f px  snr %6.0f  %-5s  rendered %.5f  model %.5f  ratio %.3f  detected %d\n",
+                      width_px, snr, std::string(lts::calc::to_string(dets[d])).c_str(), rendered, model,
+                      model / rendered, n);
+      }
+  }
+  MESSAGE("worst |model / rendered - 1| = " << worst);
 }

@@ -46,6 +46,11 @@ struct PeakOptions {
   int zero_smooth_half_width = 0;
 };
 
+// The options lts-sim runs the detectors with on a line of Gaussian sigma line_sigma_px on the
+// sensor (and calc::peak_sigma_v_px models): the default threshold, and a box filter of half-width
+// h = round(sigma / 2) before the zero-crossing's difference (0 below sigma = 1 px).
+PeakOptions peak_options_for_line(double line_sigma_px);
+
 // Threshold centre of gravity: c = sum_i i (I_i - T) / sum_i (I_i - T) over the contiguous run of
 // pixels with I_i > T around the maximum, T = threshold_fraction * max I (Fisher & Naidu 1996, "centre
 // of mass" with a threshold).

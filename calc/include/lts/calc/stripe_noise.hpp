@@ -4,6 +4,7 @@
 // detector's noise from the line's width on the sensor and the signal-to-noise ratio, a simple
 // light budget for that ratio, and which of pixel, peak detection or speckle binds. Pure math,
 // no I/O. Lengths in mm, angles in radians (*_rad), widths on the sensor in pixels (*_px).
+#include <numbers>
 #include <optional>
 #include <string_view>
 #include <utility>
@@ -52,26 +53,52 @@ double line_width_at_mm(double w0_mm, const std::vector<std::pair<double, double
 double line_width_seen_mm(double width_mm, double theta_rad, double incidence_rad = 0.0);
 
 // ---- The peak detector ---------------------------------------------------------------------------
-// The narrowest line the closed forms are used for: below one pixel the sampled line is not
-// resolved (the pixel's own area and the lens's blur keep a real image at least that wide), so a
-// narrower line seen is taken as one pixel wide.
-inline constexpr double kMinLineWidthPx = 1.0;
+// The narrowest line the detector model covers (1/e^2 full width, px): a narrower line seen is
+// taken as this wide. At 0.25 px (sigma 1/16 px) nearly all of the line falls in one pixel, and the
+// detectors' errors are within a few per cent of a line of zero width (the quantisation limit,
+// 1/sqrt(12) px for the centre of gravity).
+inline constexpr double kMinLineWidthPx = 0.25;
 
 // PeakDetector, its names and parse_peak_detector: peak_detect.hpp.
 
-// The standard deviation (px) of a sub-pixel peak detector's estimate of a Gaussian line's centre
-// (1/e^2 full width w_px on the sensor, Gaussian sigma s = w / 4), sampled by unit pixels with
-// white noise of standard deviation A / snr at every pixel (A the peak, snr the peak's signal-to-
-// noise ratio), to first order in the noise, the line centred on a pixel (DESIGN.md "Stripe noise
-// from physics" derives each):
-//   centre of gravity over |k| <= K = max(1, floor(2 s)) (a threshold at e^-2 of the peak):
-//       sigma_v = sqrt(sum k^2) / (snr sum_k exp(-k^2 / (2 s^2)))
-//   three-point Gaussian fit (log-parabola through the peak and its two neighbours):
-//       sigma_v = s^2 exp(1 / (2 s^2)) / (sqrt 2 snr)
-//   zero crossing of the central difference I(k+1) - I(k-1), linear between two pixels:
-//       sigma_v = sqrt 2 / (snr (1 - exp(-2 / s^2)))
-// The systematic (bias) error of each is not in it. Throws std::invalid_argument for w <= 0 or
-// snr <= 0 (naming them).
+// The model of the detectors' error (DESIGN.md "Stripe noise from physics" derives it): a Gaussian
+// line of 1/e^2 full width w_px (sigma s = w / 4) integrated over unit pixels of fill factor 1 (as
+// sim::render_column), its centre at a sub-pixel phase phi from a pixel's centre; white noise of
+// standard deviation A / snr at every pixel, A the brightest pixel's signal with the line centred
+// on it, A = erf(1 / (2 sqrt(2) s)) times the line's integral; the detectors of peak_detect.hpp
+// with lts-sim's options (peak_options_for_line(s)).
+
+// The detector's error without noise at the phase phi (px, in [-1/2, 1/2]): the detector run on
+// the noise-free pixel integrals, less phi (pixel locking, the S-curve; Fisher & Naidu 1996). NaN
+// where the detector finds no peak (the 3-point fit on a line so narrow that its neighbours
+// underflow). Throws std::invalid_argument for w <= 0 or |phi| > 1/2.
+double peak_bias_px(PeakDetector d, double line_width_px, double phase_px);
+
+// Its RMS over a uniform phase (px): a table over the width built once (the midpoint rule over
+// 64 phases), interpolated. The width is taken as at least kMinLineWidthPx.
+double peak_bias_rms_px(PeakDetector d, double line_width_px);
+
+// The noise part alone to first order in the noise (px): sqrt of the phase average of
+// sum_i (dx/dI_i)^2 (A / snr)^2, the derivatives of the detector itself (central differences), a
+// table over the width built with the bias'. Valid while the noise is small against the pixels the
+// detector uses (not the 3-point fit on lines narrower than about 3 px at low snr).
+double peak_noise_sigma_px(PeakDetector d, double line_width_px, double snr);
+
+// The widest line the 3-point fit's Monte Carlo table covers (2 sqrt 2 px, sigma 0.71 px).
+inline constexpr double kGaussFitTableMaxWidthPx = 2.0 * std::numbers::sqrt2;
+
+// The standard deviation (px) of the detector's estimate for a point of unknown sub-pixel phase:
+// its RMS error over a uniform phase and the noise,
+//   sigma_v = sqrt(bias_rms^2 + noise^2)
+// (the phase-average of the squared error: the bias and the zero-mean noise are uncorrelated to
+// first order). For the 3-point Gaussian fit on a line narrower than kGaussFitTableMaxWidthPx the
+// first order does not hold (the log of neighbours near zero); there sigma_v is the RMS error of
+// the detected columns over a deterministic Monte Carlo of the model, a table over width and snr
+// (10 .. 10^4, clamped outside) built once, as the rendered image's statistics (a column without a
+// peak is not counted). Validated against the detectors on rendered columns within 20 % over
+// w 0.5-10 px, snr 10-1000 (tests/sim/test_stripe_validation.cpp). Cost per call: a table lookup
+// (the tables are built on a detector's first call, a few ms). Throws std::invalid_argument for
+// w <= 0 or snr <= 0 (naming them).
 double peak_sigma_v_px(PeakDetector d, double line_width_px, double snr);
 // The Cramer-Rao bound of the same problem (an unbiased estimator's floor), for reference:
 // sigma_v >= sqrt(2 s / sqrt(pi)) / snr (the sum over pixels taken as an integral, s >~ 0.5 px).

@@ -1,0 +1,380 @@
+// The sub-pixel peak detectors' error on a pixel-integrated Gaussian line: the bias over the
+// sub-pixel phase (pixel locking) and the noise (stripe_noise.hpp; DESIGN.md "Stripe noise from
+// physics"). Fisher & Naidu, "A comparison of algorithms for subpixel peak detection", in Sanz (ed.),
+// Image Technology, Springer 1996: the detectors' systematic error depends on the phase and the
+// line's width and is largest below about 2 px; their analysis is for point-sampled lines, so the
+// figures here are computed for the pixel integrals the renderer makes, by running the detectors of
+// peak_detect.cpp themselves (no closed form covers the threshold centre of gravity's run of
+// pixels or the box-filtered zero crossing at every phase).
+//
+// Written here, not taken from a library: it is a quadrature over the phase of this project's own
+// detectors (Eigen, Boost and the others in the brief have no such model).
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "lts/calc/stripe_noise.hpp"
+
+namespace lts::calc {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr int kPhases = 64;  // midpoints over [-1/2, 1/2): the phase quadrature
+
+double checked_width(double w) {
+  if (!std::isfinite(w) || w <= 0) throw std::invalid_argument("line_width_px must be a finite positive number");
+  return std::max(w, kMinLineWidthPx);
+}
+
+// The standard normal's upper tail Q(x) = 1 - Phi(x), accurate in both tails through erfc.
+double upper_tail(double x) { return 0.5 * std::erfc(x / std::numbers::sqrt2); }
+
+// The noise-free column k = -R..R (index k + R) of a line of sigma s at phase, in units of A (the
+// brightest pixel's signal when the line is centred: 1 - 2 Q(1 / (2 s))): the pixel [k - 1/2,
+// k + 1/2]'s share of a unit-integral Gaussian, formed from the upper tails of its edges on the
+// side away from the centre, so that neither tail loses its digits to a difference of numbers
+// near 1 (each edge's tail computed once).
+void line_pixels(double s, double phase, int R, std::vector<double>& I) {
+  const double a = 1.0 - 2.0 * upper_tail(0.5 / s);
+  I.resize(static_cast<std::size_t>(2 * R + 1));
+  double q_lo = upper_tail(std::abs(-R - 0.5 - phase) / s);  // the tail beyond the left edge's distance
+  for (int k = -R; k <= R; ++k) {
+    const double lo = (k - 0.5 - phase) / s, hi = (k + 0.5 - phase) / s;
+    const double q_hi = upper_tail(std::abs(hi));
+    double v;
+    if (lo >= 0) v = q_lo - q_hi;        // right of the centre: Q(lo) - Q(hi)
+    else if (hi <= 0) v = q_hi - q_lo;   // left: Phi(hi) - Phi(lo) = Q(-hi) - Q(-lo)
+    else v = 1.0 - q_lo - q_hi;          // straddling: 1 - Phi(lo) - Q(hi)
+    I[static_cast<std::size_t>(k + R)] = v / a;
+    q_lo = q_hi;
+  }
+}
+
+// The detector's centre relative to pixel 0 (NaN: no peak).
+double detect(PeakDetector d, const std::vector<double>& I, int R, const PeakOptions& po) {
+  const auto x = detect_peak(d, I, po);
+  return x ? *x - R : kNaN;
+}
+
+// The first-order tables over the width. The zero crossing's box filter half-width
+// h = round(w / 8) (peak_options_for_line) jumps at w = 4, 12, 20 px: one segment per h, each with
+// log-spaced nodes from its lower end to its upper end inclusive, evaluated with its own h, so no
+// interpolation crosses a jump. The bias on 64 nodes per octave (the centre of gravity's bias
+// swings between near 0 and its envelope as the run above its threshold gains a pixel, within a
+// few per cent of the width), the noise on 16 (smooth in the width).
+struct Segment {
+  int h = 0;
+  double lw0 = 0, lw1 = 0;    // ln w at the ends
+  std::vector<double> bias2;  // the mean square bias over the phase (px^2)
+  std::vector<double> noise2; // the phase mean of sum_i (dx/dI_i)^2 (px^2 per (A / snr)^2)
+};
+struct FirstOrderTable {
+  std::vector<Segment> seg;
+};
+constexpr double kTableMaxWidthPx = 28;  // beyond: the last node's bias, the noise by its power law
+
+struct NodeSetup {
+  double s;
+  PeakOptions po;
+  int R;
+};
+NodeSetup node_setup(double w, int h) {
+  NodeSetup n{w / 4, {}, 0};
+  n.po.zero_smooth_half_width = h;
+  n.R = static_cast<int>(std::ceil(3.5 * n.s)) + h + 3;  // beyond 3.5 s: < e^-6 of the peak
+  return n;
+}
+
+// The phase average of the squared bias (NaN: no phase with a peak).
+double bias2_node(PeakDetector d, double w, int h) {
+  const NodeSetup ns = node_setup(w, h);
+  std::vector<double> I;
+  double b2 = 0;
+  int valid = 0;
+  for (int p = 0; p < kPhases; ++p) {
+    const double phase = (p + 0.5) / kPhases - 0.5;
+    line_pixels(ns.s, phase, ns.R, I);
+    const double x0 = detect(d, I, ns.R, ns.po);
+    if (std::isnan(x0)) continue;
+    ++valid;
+    b2 += (x0 - phase) * (x0 - phase);
+  }
+  return valid ? b2 / valid : kNaN;
+}
+
+// The phase average of the first-order noise variance per unit pixel variance.
+double noise2_node(PeakDetector d, double w, int h) {
+  const NodeSetup ns = node_setup(w, h);
+  const int R = ns.R;
+  // The pixels a detector uses, about the line's centre: the centre of gravity the run above half
+  // the maximum (|k| < 1.18 s + 1/2), the fit the maximum and its neighbours, the zero crossing the
+  // differences next to the maximum through its box filter; one pixel to spare.
+  const int reach = d == PeakDetector::centre_of_gravity ? static_cast<int>(std::ceil(1.25 * ns.s)) + 2
+                    : d == PeakDetector::gaussian_fit    ? 2
+                                                         : h + 3;
+  std::vector<double> I, J;
+  double n2 = 0;
+  int valid = 0;
+  for (int p = 0; p < kPhases; ++p) {
+    const double phase = (p + 0.5) / kPhases - 0.5;
+    line_pixels(ns.s, phase, R, I);
+    if (std::isnan(detect(d, I, R, ns.po))) continue;
+    ++valid;
+    // dx/dI_i by central differences of the detector itself; for the 3-point fit, which works on
+    // the pixels' logarithms, the step relative to a small pixel (a pixel at 0 has no logarithm).
+    double var = 0;
+    J = I;
+    for (int k = -reach; k <= reach; ++k) {
+      const auto i = static_cast<std::size_t>(k + R);
+      const double step = d == PeakDetector::gaussian_fit ? 1e-6 * std::min(1.0, I[i]) : 1e-7;
+      if (!(step > 0)) continue;
+      J[i] = I[i] + step;
+      const double xp = detect(d, J, R, ns.po);
+      J[i] = I[i] - step;
+      const double xm = detect(d, J, R, ns.po);
+      J[i] = I[i];
+      if (std::isnan(xp) || std::isnan(xm)) continue;
+      const double g = (xp - xm) / (2 * step);
+      var += g * g;
+    }
+    n2 += var;
+  }
+  return valid ? n2 / valid : kNaN;
+}
+
+FirstOrderTable build_first_order(PeakDetector d) {
+  FirstOrderTable t;
+  for (int h = 0;; ++h) {
+    const double w0 = std::max(kMinLineWidthPx, 8.0 * h - 4), w1 = std::min(kTableMaxWidthPx, 8.0 * h + 4);
+    if (w0 >= kTableMaxWidthPx) break;
+    Segment sg;
+    sg.h = h;
+    sg.lw0 = std::log(w0);
+    sg.lw1 = std::log(w1);
+    auto fill = [&](std::vector<double>& v, int per_octave, double (*node)(PeakDetector, double, int)) {
+      const int n = std::max(2, static_cast<int>(std::ceil(per_octave * std::log2(w1 / w0))) + 1);
+      v.resize(static_cast<std::size_t>(n));
+      for (int i = 0; i < n; ++i) v[static_cast<std::size_t>(i)] = node(d, std::exp(sg.lw0 + (sg.lw1 - sg.lw0) * i / (n - 1)), h);
+    };
+    fill(sg.bias2, 64, bias2_node);
+    fill(sg.noise2, 16, noise2_node);
+    t.seg.push_back(std::move(sg));
+  }
+  return t;
+}
+
+// Linear in x in [0, 1] over the nodes of v; a NaN node (no detection at any phase) takes its
+// neighbour's value.
+double lerp_nodes(const std::vector<double>& v, double x) {
+  const std::size_t n = v.size();
+  const double u = std::clamp(x, 0.0, 1.0) * static_cast<double>(n - 1);
+  const std::size_t i = std::min(n - 2, static_cast<std::size_t>(u));
+  const double f = u - static_cast<double>(i), a = v[i], b = v[i + 1];
+  if (std::isnan(a)) return b;
+  if (std::isnan(b)) return a;
+  return a + f * (b - a);
+}
+
+const FirstOrderTable& first_order(PeakDetector d) {
+  switch (d) {
+    case PeakDetector::centre_of_gravity: {
+      static const FirstOrderTable t = build_first_order(d);
+      return t;
+    }
+    case PeakDetector::gaussian_fit: {
+      static const FirstOrderTable t = build_first_order(d);
+      return t;
+    }
+    case PeakDetector::zero_crossing: break;
+  }
+  static const FirstOrderTable t = build_first_order(PeakDetector::zero_crossing);
+  return t;
+}
+
+// The squared bias and the noise coefficient squared at w (>= kMinLineWidthPx), linear in ln w
+// between the nodes of w's own segment.
+struct FirstOrder {
+  double bias2, noise2;
+};
+FirstOrder first_order_at(PeakDetector d, double w) {
+  const FirstOrderTable& t = first_order(d);
+  if (w >= kTableMaxWidthPx) {
+    const Segment& sg = t.seg.back();
+    const std::size_t n = sg.noise2.size();
+    const double dl = (sg.lw1 - sg.lw0) / static_cast<double>(n - 1);
+    const double slope = std::log(sg.noise2[n - 1] / sg.noise2[n - 2]) / dl;  // d ln(noise^2) / d ln w
+    return {sg.bias2.back(), sg.noise2[n - 1] * std::exp(slope * (std::log(w) - sg.lw1))};
+  }
+  const int h = static_cast<int>(std::lround(w / 8));  // peak_options_for_line(w / 4)
+  const Segment& sg = t.seg[static_cast<std::size_t>(std::min<int>(h, static_cast<int>(t.seg.size()) - 1))];
+  const double x = (std::log(w) - sg.lw0) / (sg.lw1 - sg.lw0);
+  return {lerp_nodes(sg.bias2, x), lerp_nodes(sg.noise2, x)};
+}
+
+// ---- The Monte Carlo tables: where the first order does not hold ----------------------------------
+// At a low snr the detectors are not linear in the noise: the centre of gravity's threshold follows
+// the brightest of several noisy pixels, the 3-point fit divides by a noisy curvature, and on a line
+// narrower than about 3 px the fit takes logarithms of neighbours near 0. There the model is run as
+// the image would be: kPhases phases x kMcDraws noise draws per node, the same draws at every node
+// (common random numbers: the tables are smooth in w and snr), the column clipped at 0 as the
+// sensor clips electrons, the RMS of (detected - phase) over the columns with a peak (as the
+// rendered image's statistics count them). Widths w_j = 0.25 * 2^(j/4) px, snr_k = 10^(1 + k/4).
+constexpr int kMcDraws = 32, kMcStride = 48;  // noise draws per phase; pixels per column's draws
+// The 3-point fit below kGaussFitTableMaxWidthPx: j = 0..14 (2 sqrt 2 px), k = 0..12 (10^4), its
+// RMS error itself.
+constexpr int kGaussWidths = 15, kGaussSnrs = 13;
+// Every detector at snr 10 .. 100 (k = 0..4), j = 0..24 (16 px): the ratio of the Monte Carlo's
+// RMS to the first order's sqrt(bias^2 + noise^2), which multiplies the first order there (1 at
+// snr >= 100, where the two agree within 3 %).
+constexpr int kRatioWidths = 25, kRatioSnrs = 5;
+
+// splitmix64 (Steele, Lea & Flood, "Fast splittable pseudorandom number generators", OOPSLA 2014):
+// a fixed stream, so the tables are the same on every platform (std::normal_distribution is not).
+std::uint64_t splitmix64(std::uint64_t& state) {
+  std::uint64_t z = (state += 0x9E3779B97F4A7C15ULL);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+
+// kPhases x kMcDraws columns of kMcStride standard normals (Box & Muller, Ann. Math. Stat. 29, 1958).
+const std::vector<double>& mc_normals() {
+  static const std::vector<double> z = [] {
+    std::vector<double> v(static_cast<std::size_t>(kPhases * kMcDraws * kMcStride));
+    std::uint64_t state = 0x6C74732D70656B21ULL;
+    for (std::size_t i = 0; i + 1 < v.size(); i += 2) {
+      const double u1 = (static_cast<double>(splitmix64(state) >> 11) + 0.5) * 0x1.0p-53;
+      const double u2 = static_cast<double>(splitmix64(state) >> 11) * 0x1.0p-53;
+      const double r = std::sqrt(-2 * std::log(u1));
+      v[i] = r * std::cos(2 * std::numbers::pi * u2);
+      v[i + 1] = r * std::sin(2 * std::numbers::pi * u2);
+    }
+    return v;
+  }();
+  return z;
+}
+
+// The Monte Carlo RMS error at width w for each snr_k, k = 0..n-1.
+std::vector<double> mc_rms(PeakDetector d, double w, int n_snr) {
+  const double s = w / 4;
+  const PeakOptions po = peak_options_for_line(s);
+  const int R = std::min((kMcStride - 1) / 2, static_cast<int>(std::ceil(3.5 * s)) + po.zero_smooth_half_width + 3);
+  const std::size_t len = static_cast<std::size_t>(2 * R + 1);
+  const std::vector<double>& z = mc_normals();
+  std::vector<double> se(static_cast<std::size_t>(n_snr), 0.0), I, J(len);
+  std::vector<int> n(static_cast<std::size_t>(n_snr), 0);
+  for (int p = 0; p < kPhases; ++p) {
+    const double phase = (p + 0.5) / kPhases - 0.5;
+    line_pixels(s, phase, R, I);
+    for (int k = 0; k < n_snr; ++k) {
+      const double sigma = std::pow(10.0, -(1.0 + k / 4.0));
+      for (int t = 0; t < kMcDraws; ++t) {
+        const double* zc = &z[static_cast<std::size_t>(p * kMcDraws + t) * kMcStride];
+        for (std::size_t i = 0; i < len; ++i) J[i] = std::max(0.0, I[i] + sigma * zc[i]);
+        const double x = detect(d, J, R, po);
+        if (std::isnan(x)) continue;
+        se[static_cast<std::size_t>(k)] += (x - phase) * (x - phase);
+        ++n[static_cast<std::size_t>(k)];
+      }
+    }
+  }
+  for (std::size_t k = 0; k < se.size(); ++k) se[k] = n[k] > 0 ? std::sqrt(se[k] / n[k]) : 1.0 / std::sqrt(12.0);
+  return se;
+}
+
+using GaussTable = std::array<std::array<double, kGaussSnrs>, kGaussWidths>;
+using RatioTable = std::array<std::array<double, kRatioSnrs>, kRatioWidths>;
+
+GaussTable build_gauss_table() {
+  GaussTable t{};
+  for (int j = 0; j < kGaussWidths; ++j) {
+    const std::vector<double> r = mc_rms(PeakDetector::gaussian_fit, 0.25 * std::exp2(j / 4.0), kGaussSnrs);
+    std::copy(r.begin(), r.end(), t[static_cast<std::size_t>(j)].begin());
+  }
+  return t;
+}
+
+RatioTable build_ratio_table(PeakDetector d) {
+  RatioTable t{};
+  for (int j = 0; j < kRatioWidths; ++j) {
+    const double w = 0.25 * std::exp2(j / 4.0);
+    const std::vector<double> r = mc_rms(d, w, kRatioSnrs);
+    const FirstOrder f = first_order_at(d, w);
+    for (int k = 0; k < kRatioSnrs; ++k) {
+      const double snr = std::pow(10.0, 1.0 + k / 4.0);
+      const double fo = std::sqrt(f.bias2 + f.noise2 / (snr * snr));
+      t[static_cast<std::size_t>(j)][static_cast<std::size_t>(k)] = std::isfinite(fo) && fo > 0 ? r[static_cast<std::size_t>(k)] / fo : 1.0;
+    }
+  }
+  return t;
+}
+
+// Bilinear in (4 log2(w / 0.25), 4 (log10 snr - 1)) over a table, clamped to its nodes.
+template <std::size_t NW, std::size_t NS>
+double bilinear(const std::array<std::array<double, NS>, NW>& t, double w, double snr) {
+  const double x = std::clamp(4 * std::log2(w / 0.25), 0.0, NW - 1.0);
+  const double y = std::clamp(4 * (std::log10(snr) - 1), 0.0, NS - 1.0);
+  const std::size_t i = std::min(NW - 2, static_cast<std::size_t>(x)), k = std::min(NS - 2, static_cast<std::size_t>(y));
+  const double fx = x - static_cast<double>(i), fy = y - static_cast<double>(k);
+  return (1 - fx) * ((1 - fy) * t[i][k] + fy * t[i][k + 1]) + fx * ((1 - fy) * t[i + 1][k] + fy * t[i + 1][k + 1]);
+}
+
+const RatioTable& ratio_table(PeakDetector d) {
+  switch (d) {
+    case PeakDetector::centre_of_gravity: {
+      static const RatioTable t = build_ratio_table(d);
+      return t;
+    }
+    case PeakDetector::gaussian_fit: {
+      static const RatioTable t = build_ratio_table(d);
+      return t;
+    }
+    case PeakDetector::zero_crossing: break;
+  }
+  static const RatioTable t = build_ratio_table(PeakDetector::zero_crossing);
+  return t;
+}
+
+}  // namespace
+
+double peak_bias_px(PeakDetector d, double line_width_px, double phase_px) {
+  if (!std::isfinite(line_width_px) || line_width_px <= 0)
+    throw std::invalid_argument("line_width_px must be a finite positive number");
+  if (!(std::abs(phase_px) <= 0.5)) throw std::invalid_argument("phase_px must be within [-1/2, 1/2]");
+  const double s = line_width_px / 4;
+  const PeakOptions po = peak_options_for_line(s);
+  const int R = static_cast<int>(std::ceil(4 * s)) + po.zero_smooth_half_width + 4;
+  std::vector<double> I;
+  line_pixels(s, phase_px, R, I);
+  return detect(d, I, R, po) - phase_px;
+}
+
+double peak_bias_rms_px(PeakDetector d, double line_width_px) {
+  return std::sqrt(first_order_at(d, checked_width(line_width_px)).bias2);
+}
+
+double peak_noise_sigma_px(PeakDetector d, double line_width_px, double snr) {
+  const double w = checked_width(line_width_px);
+  if (!std::isfinite(snr) || snr <= 0) throw std::invalid_argument("snr must be a finite positive number");
+  return std::sqrt(first_order_at(d, w).noise2) / snr;
+}
+
+double peak_sigma_v_px(PeakDetector d, double line_width_px, double snr) {
+  const double w = checked_width(line_width_px);
+  if (!std::isfinite(snr) || snr <= 0) throw std::invalid_argument("snr must be a finite positive number");
+  if (d == PeakDetector::gaussian_fit && w < kGaussFitTableMaxWidthPx) {
+    static const GaussTable t = build_gauss_table();
+    return bilinear(t, w, snr);
+  }
+  const FirstOrder f = first_order_at(d, w);
+  const double fo = std::sqrt(f.bias2 + f.noise2 / (snr * snr));
+  return snr < 100 ? fo * bilinear(ratio_table(d), w, snr) : fo;
+}
+
+}  // namespace lts::calc
