@@ -73,6 +73,7 @@ struct Segment {
   double lw0 = 0, lw1 = 0;    // ln w at the ends
   std::vector<double> bias2;  // the mean square bias over the phase (px^2)
   std::vector<double> noise2; // the phase mean of sum_i (dx/dI_i)^2 (px^2 per (A / snr)^2)
+  double bias_per_lw = 0, noise_per_lw = 0;  // nodes per unit of ln w
 };
 struct FirstOrderTable {
   std::vector<Segment> seg;
@@ -161,24 +162,28 @@ FirstOrderTable build_first_order(PeakDetector d) {
       const int n = std::max(2, static_cast<int>(std::ceil(per_octave * std::log2(w1 / w0))) + 1);
       v.resize(static_cast<std::size_t>(n));
       for (int i = 0; i < n; ++i) v[static_cast<std::size_t>(i)] = node(d, std::exp(sg.lw0 + (sg.lw1 - sg.lw0) * i / (n - 1)), h);
+      // a node without a detection at any phase (NaN; not met on the tables' widths) takes the
+      // value of its nearest neighbour that has one
+      for (int i = n - 2; i >= 0; --i)
+        if (std::isnan(v[static_cast<std::size_t>(i)])) v[static_cast<std::size_t>(i)] = v[static_cast<std::size_t>(i + 1)];
+      for (int i = 1; i < n; ++i)
+        if (std::isnan(v[static_cast<std::size_t>(i)])) v[static_cast<std::size_t>(i)] = v[static_cast<std::size_t>(i - 1)];
+      return (n - 1) / (sg.lw1 - sg.lw0);
     };
-    fill(sg.bias2, 64, bias2_node);
-    fill(sg.noise2, 16, noise2_node);
+    sg.bias_per_lw = fill(sg.bias2, 64, bias2_node);
+    sg.noise_per_lw = fill(sg.noise2, 16, noise2_node);
     t.seg.push_back(std::move(sg));
   }
   return t;
 }
 
-// Linear in x in [0, 1] over the nodes of v; a NaN node (no detection at any phase) takes its
-// neighbour's value.
-double lerp_nodes(const std::vector<double>& v, double x) {
+// Linear over the nodes of v at the node position u (clamped to the nodes).
+double lerp_nodes(const std::vector<double>& v, double u) {
   const std::size_t n = v.size();
-  const double u = std::clamp(x, 0.0, 1.0) * static_cast<double>(n - 1);
+  u = std::clamp(u, 0.0, static_cast<double>(n - 1));
   const std::size_t i = std::min(n - 2, static_cast<std::size_t>(u));
-  const double f = u - static_cast<double>(i), a = v[i], b = v[i + 1];
-  if (std::isnan(a)) return b;
-  if (std::isnan(b)) return a;
-  return a + f * (b - a);
+  const double f = u - static_cast<double>(i);
+  return v[i] + f * (v[i + 1] - v[i]);
 }
 
 const FirstOrderTable& first_order(PeakDetector d) {
@@ -202,20 +207,21 @@ const FirstOrderTable& first_order(PeakDetector d) {
 struct FirstOrder {
   double bias2, noise2;
 };
-FirstOrder first_order_at(PeakDetector d, double w) {
+FirstOrder first_order_at(PeakDetector d, double w, double lw) {  // lw = ln w
   const FirstOrderTable& t = first_order(d);
   if (w >= kTableMaxWidthPx) {
     const Segment& sg = t.seg.back();
     const std::size_t n = sg.noise2.size();
     const double dl = (sg.lw1 - sg.lw0) / static_cast<double>(n - 1);
     const double slope = std::log(sg.noise2[n - 1] / sg.noise2[n - 2]) / dl;  // d ln(noise^2) / d ln w
-    return {sg.bias2.back(), sg.noise2[n - 1] * std::exp(slope * (std::log(w) - sg.lw1))};
+    return {sg.bias2.back(), sg.noise2[n - 1] * std::exp(slope * (lw - sg.lw1))};
   }
   const int h = static_cast<int>(std::lround(w / 8));  // peak_options_for_line(w / 4)
   const Segment& sg = t.seg[static_cast<std::size_t>(std::min<int>(h, static_cast<int>(t.seg.size()) - 1))];
-  const double x = (std::log(w) - sg.lw0) / (sg.lw1 - sg.lw0);
-  return {lerp_nodes(sg.bias2, x), lerp_nodes(sg.noise2, x)};
+  const double x = lw - sg.lw0;
+  return {lerp_nodes(sg.bias2, x * sg.bias_per_lw), lerp_nodes(sg.noise2, x * sg.noise_per_lw)};
 }
+FirstOrder first_order_at(PeakDetector d, double w) { return first_order_at(d, w, std::log(w)); }
 
 // ---- The Monte Carlo tables: where the first order does not hold ----------------------------------
 // At a low snr the detectors are not linear in the noise: the centre of gravity's threshold follows
@@ -315,11 +321,13 @@ RatioTable build_ratio_table(PeakDetector d) {
   return t;
 }
 
-// Bilinear in (4 log2(w / 0.25), 4 (log10 snr - 1)) over a table, clamped to its nodes.
+// Bilinear in (4 log2(w / 0.25), 4 (log10 snr - 1)) over a table, clamped to its nodes; from
+// lw = ln w and ls = ln snr.
 template <std::size_t NW, std::size_t NS>
-double bilinear(const std::array<std::array<double, NS>, NW>& t, double w, double snr) {
-  const double x = std::clamp(4 * std::log2(w / 0.25), 0.0, NW - 1.0);
-  const double y = std::clamp(4 * (std::log10(snr) - 1), 0.0, NS - 1.0);
+double bilinear(const std::array<std::array<double, NS>, NW>& t, double lw, double ls) {
+  constexpr double kPerLnW = 4 / std::numbers::ln2, kPerLnSnr = 4 / std::numbers::ln10;
+  const double x = std::clamp(kPerLnW * (lw - std::log(0.25)), 0.0, NW - 1.0);
+  const double y = std::clamp(kPerLnSnr * ls - 4, 0.0, NS - 1.0);
   const std::size_t i = std::min(NW - 2, static_cast<std::size_t>(x)), k = std::min(NS - 2, static_cast<std::size_t>(y));
   const double fx = x - static_cast<double>(i), fy = y - static_cast<double>(k);
   return (1 - fx) * ((1 - fy) * t[i][k] + fy * t[i][k + 1]) + fx * ((1 - fy) * t[i + 1][k] + fy * t[i + 1][k + 1]);
@@ -339,6 +347,14 @@ const RatioTable& ratio_table(PeakDetector d) {
   }
   static const RatioTable t = build_ratio_table(PeakDetector::zero_crossing);
   return t;
+}
+
+// ln snr, remembered per thread for the last snr asked (a scan asks one camera's snr at every
+// point).
+double ln_snr(double snr) {
+  thread_local double last = 1, last_ln = 0;
+  if (snr != last) last = snr, last_ln = std::log(snr);
+  return last_ln;
 }
 
 }  // namespace
@@ -368,13 +384,14 @@ double peak_noise_sigma_px(PeakDetector d, double line_width_px, double snr) {
 double peak_sigma_v_px(PeakDetector d, double line_width_px, double snr) {
   const double w = checked_width(line_width_px);
   if (!std::isfinite(snr) || snr <= 0) throw std::invalid_argument("snr must be a finite positive number");
+  const double lw = std::log(w);
   if (d == PeakDetector::gaussian_fit && w < kGaussFitTableMaxWidthPx) {
     static const GaussTable t = build_gauss_table();
-    return bilinear(t, w, snr);
+    return bilinear(t, lw, ln_snr(snr));
   }
-  const FirstOrder f = first_order_at(d, w);
+  const FirstOrder f = first_order_at(d, w, lw);
   const double fo = std::sqrt(f.bias2 + f.noise2 / (snr * snr));
-  return snr < 100 ? fo * bilinear(ratio_table(d), w, snr) : fo;
+  return snr < 100 ? fo * bilinear(ratio_table(d), lw, ln_snr(snr)) : fo;
 }
 
 }  // namespace lts::calc
