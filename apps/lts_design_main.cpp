@@ -179,6 +179,10 @@ nlohmann::json design_json(const optimize::Candidate& c, const catalog::Catalog&
                    {"peak_sigma_z_mm", opt(s.peak_sigma_z_mm)},
                    {"peak_sigma_v_px", opt(s.peak_sigma_v_px)},
                    {"line_width_px", opt(s.line_width_px)},
+                   {"best_line_width_px", opt(s.best_line_width_px)},
+                   {"best_line_width_mm", opt(s.best_line_width_mm)},
+                   {"best_peak_sigma_v_px", opt(s.best_peak_sigma_v_px)},
+                   {"best_peak_sigma_z_mm", opt(s.best_peak_sigma_z_mm)},
                    {"sin_u_obs", opt(s.sin_u_obs)},
                    {"binding_limit", std::string(calc::to_string(s.binding))}};
   }
@@ -498,6 +502,27 @@ void print_header(const Options& o, const optimize::DesignRequest& q, const opti
 }
 
 // The ranked table, the time and the dropped pairs.
+// When the first design's stripe noise exceeds pz (so every ranked design's does, the ranking's
+// order): which limit it is, and what would lower it (DESIGN.md "Stripe noise from physics", "The
+// binding limit"): for the peak detector the line width that would leave it its least sigma, for
+// speckle the aperture and the triangulation angle.
+void print_noise_note(const optimize::DesignReport& r, const optimize::DesignRequest& q) {
+  if (r.ranked.empty() || !optimize::noise_above_pz(r.ranked.front(), q)) return;
+  const calc::WorkingPointNoise& s = r.ranked.front().stripe;
+  std::printf("note: no ranked design measures to pz %.4g mm in noise; #1's %s sigma_z is %.4f mm (%.1f x pz)", q.pz_mm,
+              std::string(calc::to_string(s.binding)).c_str(), s.sigma_z_mm, s.sigma_z_mm / q.pz_mm);
+  if (s.binding == calc::BindingLimit::peak && s.line_width_px && s.best_line_width_px)
+    std::printf(": its line is %.2f px wide on the sensor (sigma_v %.3f px); a line %.2f mm wide at the part "
+                "(%.2f px) would leave sigma_v %.3f px, sigma_z %.4f mm%s",
+                *s.line_width_px, s.peak_sigma_v_px.value_or(0), *s.best_line_width_mm, *s.best_line_width_px,
+                s.best_peak_sigma_v_px.value_or(0), s.best_peak_sigma_z_mm.value_or(0),
+                *s.best_line_width_px > *s.line_width_px ? ", but averages the surface over that width along the scan"
+                                                         : "");
+  else if (s.binding == calc::BindingLimit::speckle)
+    std::printf(": speckle falls as the aperture opens (smaller N) and the triangulation angle grows");
+  std::printf("; --sigma-z MM makes noise a requirement\n");
+}
+
 void print_table(const optimize::DesignReport& r, const catalog::Catalog& devices) {
   if (!r.ranked.empty()) {
     // Columns as wide as the longest ID they show.
@@ -524,7 +549,7 @@ void print_table(const optimize::DesignReport& r, const catalog::Catalog& device
       const std::string exp_us = d.exposure_us > 0 ? fmt::format("{:.1f}", d.exposure_us) : "-";
       const std::string blur =
           d.exposure_us > 0 ? fmt::format("{:.4f}", lts::calc::motion_blur_mm(d.speed_mm_s, d.exposure_us)) : "-";
-      auto opt_mm = [](const std::optional<double>& v) { return v ? fmt::format("{:.4f}", *v) : std::string("-"); };
+      auto opt_mm = [](const std::optional<double>& x) { return x ? fmt::format("{:.4f}", *x) : std::string("-"); };
       std::printf("%3d  %-*s %-*s %-7s %-6s %-*s %-*s %8.1f %6.2f %4d+%-4d %5.1f %13s %7.2f %7.1f %7.2f %-8s %6s %6s %7.4f %6.4f "
                   "%7.4f %7.4f %7.4f %8.4f %8s %8s %-7s %7.3f %8s %6s  %s\n",
                   ++i, wc, d.camera_id.c_str(), wl, d.lens_id.c_str(),
@@ -805,6 +830,7 @@ int run(int argc, char** argv) {
 
   print_header(o, q, r);
   print_table(r, devices);
+  print_noise_note(r, q);
   nlohmann::json j = design_document(o, q, r, devices, lp);
   const std::string chosen_label = !r.ranked.empty() ? r.ranked.front().pair.label() : "";
   if (!o.pareto_path.empty()) {

@@ -120,6 +120,18 @@ WorkingPointNoise working_point_noise(const WorkingPointNoiseInputs& in) {
     r.line_width_px = std::max(kMinLineWidthPx, line_width_seen_mm(*in.line_width_mm, beta) / positive(in.ps_v_mm, "ps_v_mm"));
     r.peak_sigma_v_px = peak_sigma_v_px(in.detector, *r.line_width_px, in.snr);
     r.peak_sigma_z_mm = peak_sigma_z_mm(*r.peak_sigma_v_px, in.ps_v_mm, beta);
+    // The best width: a grid search (89 widths, the curve has one minimum between the bias' fall
+    // and the noise's rise, DESIGN.md "Stripe noise from physics"); seen width = w cos(beta) on a
+    // flat part at the working point, so the width at the part is w_px ps_v / cos(beta).
+    double best_w = kBestLineWidthMinPx, best_sv = peak_sigma_v_px(in.detector, best_w, in.snr);
+    for (double w = kBestLineWidthMinPx + kBestLineWidthStepPx; w <= kBestLineWidthMaxPx + 1e-9; w += kBestLineWidthStepPx) {
+      const double sv = peak_sigma_v_px(in.detector, w, in.snr);
+      if (sv < best_sv) best_w = w, best_sv = sv;
+    }
+    r.best_line_width_px = best_w;
+    r.best_peak_sigma_v_px = best_sv;
+    r.best_peak_sigma_z_mm = peak_sigma_z_mm(best_sv, in.ps_v_mm, beta);
+    r.best_line_width_mm = best_w * in.ps_v_mm / line_width_seen_mm(1.0, beta);
   }
   const double peak = r.peak_sigma_z_mm.value_or(0), speckle = r.speckle_sigma_z_mm.value_or(0);
   r.binding = binding_limit(in.ps_z_mm, peak, speckle);

@@ -106,14 +106,6 @@ std::string check_constraints(const Performance& p, const Design& d, const Pair&
 // "ps_z", "no points measured (search)" -> "no points measured"): the dropped table's labels.
 std::string constraint_kind(const std::string& violation);
 
-// The ranking's order (DESIGN.md "Stripe noise from physics", "The binding limit"): a design whose
-// stripe noise stays within pz (noise_above_pz false: its binding sigma_z, the larger of the peak
-// detector's and the speckle's, at most pz with the requirements' tolerance) before one whose noise
-// exceeds it; those within pz in objective order (cycle time, or price then cycle time), those
-// above it by their sigma_z, the nearest to pz first (then the objective).
-bool noise_above_pz(const Candidate& c, const DesignRequest& q);
-bool ranks_before(const Candidate& a, const Candidate& b, const DesignRequest& q);
-
 // The search space of a sized pair, x = [standoff_mm, tilt_deg, roi_rows, frame_rate_hz]
 // (roi_rows continuous: a design uses ceil(rows), and the frame-time model is interpolated between
 // integer row counts so the relaxation is continuous). NLopt searches the standoff and tilt ranges

@@ -230,3 +230,40 @@ TEST_CASE("light budget snr and the binding limit") {
   CHECK(binding_limit(0.01, 0.001, 0.02) == BindingLimit::speckle);
   CHECK(to_string(BindingLimit::speckle) == "speckle");
 }
+
+TEST_CASE("working point: the line width that would leave the peak detector its least sigma_v") {
+  // The blade's Ranger E55 design (lts-design --part examples/blade.obj --pz 0.02): f 16 mm at
+  // 287.5 mm, tilt 31.29 deg, 9.5 um pixels, the 3D PRO's 0.25 mm line seen 0.25 cos(beta) / ps_v
+  // = 1.33 px wide; snr 70 (the default light budget), centre of gravity. The best width is the least sigma_v over a grid 25 times finer
+  // than working_point_noise's, searched here (within the coarse grid's step); the width at the part
+  // is w_px ps_v / cos(beta) (a flat part seen at the tilt, line_width_seen_mm), its sigma_z
+  // sigma_v ps_v / sin(beta).
+  WorkingPointNoiseInputs in;
+  in.f_mm = 16;
+  in.d_mm = 287.5;
+  in.beta_deg = 31.29;
+  in.ps_v_mm = 9.5e-3 * (287.5 - 16) / 16;
+  in.ps_z_mm = 0.0199;
+  in.line_width_mm = 0.25;
+  in.snr = 70;
+  const WorkingPointNoise r = working_point_noise(in);
+  REQUIRE(r.best_line_width_px);
+  REQUIRE(r.peak_sigma_v_px);
+  CHECK(*r.line_width_px == doctest::Approx(0.25 * std::cos(31.29 * kDeg) / in.ps_v_mm).epsilon(1e-12).scale(0));
+  CHECK(*r.line_width_px == doctest::Approx(1.33).epsilon(0.01).scale(0));
+  double fine_w = 0, fine_sv = 1e300;
+  for (int i = 0; i <= 2200; ++i) {
+    const double w = 1.0 + 0.005 * i;
+    const double sv = peak_sigma_v_px(PeakDetector::centre_of_gravity, w, 70);
+    if (sv < fine_sv) fine_sv = sv, fine_w = w;
+  }
+  CAPTURE(fine_w);
+  CAPTURE(*r.best_line_width_px);
+  CHECK(std::abs(*r.best_line_width_px - fine_w) <= 0.125);
+  CHECK(*r.best_peak_sigma_v_px >= fine_sv * (1 - 1e-12));
+  CHECK(*r.best_peak_sigma_v_px <= fine_sv * 1.02);
+  CHECK(*r.best_peak_sigma_v_px < 0.5 * *r.peak_sigma_v_px);  // the 1.33 px line locks to the pixels
+  const double beta = 31.29 * kDeg;
+  CHECK(*r.best_line_width_mm == doctest::Approx(*r.best_line_width_px * in.ps_v_mm / std::cos(beta)).epsilon(1e-12).scale(0));
+  CHECK(*r.best_peak_sigma_z_mm == doctest::Approx(*r.best_peak_sigma_v_px * in.ps_v_mm / std::sin(beta)).epsilon(1e-12).scale(0));
+}

@@ -302,6 +302,30 @@ TEST_CASE("lts-design: exit 3 with the binding constraint and nearest miss for a
   CHECK(std::count(err.begin(), err.end(), '\n') == 1);
 }
 
+TEST_CASE("lts-design: a note names the noise when no ranked design measures to pz in noise") {
+  // The plate's pair at pz 0.05 (ps_z 0.0485 mm): at its own aperture the speckle sigma_z is
+  // 0.0042 mm and nothing is noted; at F22 it is 0.0527 mm, above pz (Dorsch et al. 1994,
+  // lambda / (2 pi sin u sin beta), sin u = (f / N) / 2d), and the note says so.
+  const fs::path exe = fs::path(LTS_BINARY_DIR) / "bin/lts-design";
+  const fs::path out = fs::temp_directory_path() / ("lts_design_note." + std::to_string(::getpid()) + ".txt");
+  auto run = [&](const std::string& extra) {
+    const std::string cmd = exe.string() + " --part " + (fs::path(LTS_SOURCE_DIR) / "examples/plate.obj").string() +
+                            " --pz 0.05 --cameras ids-ui-3160cp-m-gl --lenses kowa-lm16jc10m --top 1 -q " + extra +
+                            " > " + out.string() + " 2>&1";
+    REQUIRE(std::system(cmd.c_str()) == 0);
+    std::ifstream in(out);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  };
+  CHECK(run("").find("note:") == std::string::npos);
+  const std::string f22 = run("--f-number 22");
+  CAPTURE(f22);
+  CHECK(f22.find("note: no ranked design measures to pz 0.05 mm in noise; #1's speckle sigma_z is 0.0527 mm (1.1 x pz)") !=
+        std::string::npos);
+  fs::remove(out);
+}
+
 TEST_CASE("lts-design: exit 2 for bad input") {
   std::string err;
   CHECK(run_cli("--part examples/plate.obj --pz -1", err) == 2);

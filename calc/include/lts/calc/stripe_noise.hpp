@@ -133,6 +133,8 @@ BindingLimit binding_limit(double pixel_ps_z_mm, double peak_sigma_z_mm, double 
 // A flat part under a vertical laser at the design's working point: theta = beta, the distance
 // from the pupil d, the pixel footprint ps_v = COV_V / VRes (DESIGN.md "Calculator"). Speckle
 // needs lambda and N; the peak needs the line width and the snr. What is missing is absent.
+// The widths working_point_noise searches for the best line: 1 to 12 px in steps of 1/8 px.
+inline constexpr double kBestLineWidthMinPx = 1.0, kBestLineWidthMaxPx = 12.0, kBestLineWidthStepPx = 0.125;
 struct WorkingPointNoiseInputs {
   double f_mm = 0;
   double d_mm = 0;
@@ -152,6 +154,14 @@ struct WorkingPointNoise {
   std::optional<double> line_width_px;  // seen on the sensor
   std::optional<double> peak_sigma_v_px;
   std::optional<double> peak_sigma_z_mm;
+  // The line width on the sensor that would leave the detector its least sigma_v at this snr (the
+  // pixel-locking bias falls with the width, the noise grows with it), searched over
+  // kBestLineWidthsPx, with that sigma_v and sigma_z, and the 1/e^2 width at the part that gives it
+  // (line_width_seen_mm inverted): what focusing the laser wider would buy. With line_width_mm.
+  std::optional<double> best_line_width_px;
+  std::optional<double> best_line_width_mm;
+  std::optional<double> best_peak_sigma_v_px;
+  std::optional<double> best_peak_sigma_z_mm;
   double pixel_ps_z_mm = 0;
   BindingLimit binding = BindingLimit::pixel;  // among the figures present
   // the larger of the two sigmas present (0 when neither): what --sigma-z is checked against

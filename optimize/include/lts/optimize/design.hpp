@@ -266,6 +266,14 @@ struct DesignReport {
   std::string no_feasible_message;
 };
 
+// The ranking's order (DESIGN.md "Stripe noise from physics", "The binding limit"): a design whose
+// stripe noise stays within pz (noise_above_pz false: its binding sigma_z, the larger of the peak
+// detector's and the speckle's, at most pz with the requirements' tolerance) before one whose noise
+// exceeds it; those within pz in objective order (cycle time, or price then cycle time), those
+// above it by their sigma_z, the nearest to pz first (then the objective).
+bool noise_above_pz(const Candidate& c, const DesignRequest& q);
+bool ranks_before(const Candidate& a, const Candidate& b, const DesignRequest& q);
+
 // The whole job: the pipeline of optimize/src/run.cpp (check, devices, enumerate, build, size,
 // screen, refine, fill, rank, front, explain). Throws RequestError for a bad request
 // (DesignRequest::check), sim::InputError for a simulation that cannot fit in memory.
