@@ -394,4 +394,24 @@ double peak_sigma_v_px(PeakDetector d, double line_width_px, double snr) {
   return snr < 100 ? fo * bilinear(ratio_table(d), lw, ln_snr(snr)) : fo;
 }
 
+namespace {
+constexpr double kCurveStepsPerPx = 1024;
+}
+
+PeakSigmaCurve::PeakSigmaCurve(PeakDetector d, double snr) : detector_(d), snr_(snr) {
+  const auto n = static_cast<std::size_t>((kPeakCurveMaxWidthPx - kMinLineWidthPx) * kCurveStepsPerPx) + 1;
+  sigma_v_px_.resize(n);
+  for (std::size_t k = 0; k < n; ++k)
+    sigma_v_px_[k] = peak_sigma_v_px(d, kMinLineWidthPx + static_cast<double>(k) / kCurveStepsPerPx, snr);
+}
+
+double PeakSigmaCurve::operator()(double line_width_px) const {
+  if (!(line_width_px > 0)) return peak_sigma_v_px(detector_, line_width_px, snr_);  // throws, naming it
+  const double x = (std::max(line_width_px, kMinLineWidthPx) - kMinLineWidthPx) * kCurveStepsPerPx;
+  if (!(x < static_cast<double>(sigma_v_px_.size() - 1))) return peak_sigma_v_px(detector_, line_width_px, snr_);
+  const auto k = static_cast<std::size_t>(x);
+  const double t = x - static_cast<double>(k);
+  return sigma_v_px_[k] + t * (sigma_v_px_[k + 1] - sigma_v_px_[k]);
+}
+
 }  // namespace lts::calc

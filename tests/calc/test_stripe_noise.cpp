@@ -3,6 +3,7 @@
 // the line's width seen, the light budget and the binding limit.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -266,4 +267,31 @@ TEST_CASE("working point: the line width that would leave the peak detector its 
   const double beta = 31.29 * kDeg;
   CHECK(*r.best_line_width_mm == doctest::Approx(*r.best_line_width_px * in.ps_v_mm / std::cos(beta)).epsilon(1e-12).scale(0));
   CHECK(*r.best_peak_sigma_z_mm == doctest::Approx(*r.best_peak_sigma_v_px * in.ps_v_mm / std::sin(beta)).epsilon(1e-12).scale(0));
+}
+
+TEST_CASE("PeakSigmaCurve: peak_sigma_v_px at one detector and snr, tabulated") {
+  // Against the function itself at widths off the table's nodes (steps of 0.00317 px, so no width
+  // falls on a node), for each detector at snr 10, 70 and 1000: the interpolation's relative
+  // error, 99.9 % of widths within 5e-4 and all within 5e-3 (measured at worst: 3.1e-4 and 4.0e-3,
+  // the centre of gravity at snr 1000, whose bias ripples; a table of 1/64 px steps gave 0.056 and
+  // 0.52); wider than the table, and at the floor, the function's own value.
+  for (PeakDetector d : {PeakDetector::centre_of_gravity, PeakDetector::gaussian_fit, PeakDetector::zero_crossing}) {
+    for (double snr : {10.0, 70.0, 1000.0}) {
+      const PeakSigmaCurve curve(d, snr);
+      std::vector<double> err;
+      for (int i = 0; 0.25 + 0.00317 * i < 16; ++i) {
+        const double w = 0.25 + 0.00317 * i;
+        err.push_back(std::abs(curve(w) / peak_sigma_v_px(d, w, snr) - 1));
+      }
+      std::sort(err.begin(), err.end());
+      CAPTURE(snr);
+      CHECK(err[err.size() * 999 / 1000] < 5e-4);
+      CHECK(err.back() < 5e-3);
+      CHECK(curve(20.0) == peak_sigma_v_px(d, 20.0, snr));
+      CHECK(curve(0.1) == peak_sigma_v_px(d, 0.1, snr));
+    }
+  }
+  const PeakSigmaCurve cog(PeakDetector::centre_of_gravity, 70);
+  CHECK_THROWS_AS(cog(0.0), std::invalid_argument);
+  CHECK_THROWS_AS(PeakSigmaCurve(PeakDetector::centre_of_gravity, 0.0), std::invalid_argument);
 }

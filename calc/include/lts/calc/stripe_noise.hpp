@@ -100,6 +100,28 @@ inline constexpr double kGaussFitTableMaxWidthPx = 2.0 * std::numbers::sqrt2;
 // (the tables are built on a detector's first call, a few ms). Throws std::invalid_argument for
 // w <= 0 or snr <= 0 (naming them).
 double peak_sigma_v_px(PeakDetector d, double line_width_px, double snr);
+// peak_sigma_v_px at one detector and snr (a camera's, in the scan's physics noise), as a function
+// of the width alone, for millions of points: the values at widths kMinLineWidthPx + k / 1024 px up
+// to kPeakCurveMaxWidthPx computed once (16 129 calls, about 0.6 ms; 129 kB), linearly interpolated
+// between them (a few ns a point against 25-38 ns a call); wider lines call peak_sigma_v_px. Fine
+// steps because the model is not smooth: the zero crossing's box filter steps with the width, and
+// the centre of gravity's bias at high snr ripples as pixels cross its threshold. Measured against
+// peak_sigma_v_px on widths off the nodes, three detectors at snr 10, 70 and 1000: 99.9 % of widths
+// within 3.1e-4 relative, all within 4e-3 (the centre of gravity at snr 1000 near 11.7 px)
+// (tests/calc/test_stripe_noise.cpp). Throws as peak_sigma_v_px for snr <= 0 and, when called, for
+// w <= 0.
+class PeakSigmaCurve {
+ public:
+  PeakSigmaCurve(PeakDetector d, double snr);
+  double operator()(double line_width_px) const;
+
+ private:
+  PeakDetector detector_;
+  double snr_;
+  std::vector<double> sigma_v_px_;  // at kMinLineWidthPx + k / kSteps
+};
+inline constexpr double kPeakCurveMaxWidthPx = 16.0;
+
 // The Cramer-Rao bound of the same problem (an unbiased estimator's floor), for reference:
 // sigma_v >= sqrt(2 s / sqrt(pi)) / snr (the sum over pixels taken as an integral, s >~ 0.5 px).
 double peak_sigma_v_crb_px(double line_width_px, double snr);
