@@ -4,9 +4,11 @@
 //   none      the ideal sensor: the scan and the measured cloud without noise;
 //   analytic  paper eq. (7), one sigma_l (px) for every point (the scene's laser_sigma_px, or
 //             --sigma-px), plus the same measured cloud;
-//   physics   each point's sigma from speckle and the peak detector (Simulator::stripe_sigma),
-//             then the measured cloud drawn from it; and its peak-detector part alone (speckle
-//             contrast C = 0), what the rendered stripe (no speckle in it) should come near;
+//   physics   each point's sigma from speckle and the peak detector, computed by the scan where
+//             it makes each point (ScanOptions::physics_noise), then the measured cloud drawn
+//             from it; and its peak-detector part alone (speckle contrast C = 0), what the
+//             rendered stripe (no speckle in it) should come near; and the scan with the sigma
+//             but no measured cloud, against the plain scan (the sigma's own cost);
 //   rendered  each column's stripe rendered radiometrically and the line found on it by the same
 //             peak detector (sim::detect_lines, lts-sim --peaks), the detected v triangulated
 //             (sim::measure_range_detected). Its line's peak is set to the physics model's well fill
@@ -16,9 +18,9 @@
 // the ratio to the plain scan, and the height error it leaves in the cloud (rms of measured minus
 // ideal Z over the points, and its median |dz|), with the physics model's median and p95 sigma_z;
 // process CPU seconds beside the wall time (on a loaded machine the CPU varies far less). Then
-// Simulator::stripe_sigma alone against the plain per-point oracle of the tests
+// the separate pass Simulator::stripe_sigma alone against the plain per-point oracle of the tests
 // (tests/sim/stripe_sigma_reference.hpp, the code before 2026-12-22), alternating, and the points
-// whose sigma differs between the two.
+// whose sigma differs between the scan's, the pass's and the oracle's.
 //
 //   build/bin/bench_noise_models [--scene examples/plate_flatness.toml] [--threads 2] [--repeats 5]
 //        [--sigma-px 0.03] [--wavelength-nm 660] [--line-width-mm 0.1] [--f-number N] [--snr S]
@@ -113,37 +115,35 @@ int main(int argc, char** argv) {
     std::string name;
     const sim::NoiseSpec* noise;  // nullptr: the scan alone
     bool rendered = false;        // the rendered stripe and the peak detector (noise: none)
+    bool cloud = true;            // with noise: also the measured cloud
     std::vector<double> seconds, cpu;  // wall and process CPU seconds per round
     double rms_dz_mm = 0, median_abs_dz_mm = 0;
     sim::Metrics metrics;
   };
   std::vector<Model> models;
-  models.push_back({"plain scan (no measured cloud)", nullptr, false, {}, {}, 0, 0, {}});
-  models.push_back({"none: ideal cloud", &none, false, {}, {}, 0, 0, {}});
-  models.push_back({fmt::format("analytic: sigma_l {:g} px", analytic.laser_sigma_px), &analytic, false, {}, {}, 0, 0, {}});
-  models.push_back({"physics: speckle + peak detector", &physics, false, {}, {}, 0, 0, {}});
+  models.push_back({"plain scan (no measured cloud)", nullptr, false, true, {}, {}, 0, 0, {}});
+  models.push_back({"scan + physics sigma (no measured cloud)", &physics, false, false, {}, {}, 0, 0, {}});
+  models.push_back({"none: ideal cloud", &none, false, true, {}, {}, 0, 0, {}});
+  models.push_back({fmt::format("analytic: sigma_l {:g} px", analytic.laser_sigma_px), &analytic, false, true, {}, {}, 0, 0, {}});
+  models.push_back({"physics: speckle + peak detector", &physics, false, true, {}, {}, 0, 0, {}});
   // The physics model's peak-detector part alone (C = 0): what the rendered stripe, which has no
   // speckle, should leave.
   sim::NoiseSpec physics_peak = physics;
   physics_peak.physics.speckle_contrast = 0;
-  models.push_back({"physics, peak detector alone (C = 0)", &physics_peak, false, {}, {}, 0, 0, {}});
-  if (rendered) models.push_back({fmt::format("rendered stripe + {} peak detection", peak), &none, true, {}, {}, 0, 0, {}});
-  std::vector<double> rendered_t, stripe_t, stripe_cpu;
+  models.push_back({"physics, peak detector alone (C = 0)", &physics_peak, false, true, {}, {}, 0, 0, {}});
+  if (rendered)
+    models.push_back({fmt::format("rendered stripe + {} peak detection", peak), &none, true, true, {}, {}, 0, 0, {}});
+  std::vector<double> rendered_t;
   std::size_t frames = 0, points = 0;
-  sim::ScanResult last;  // the physics model's last scan
+  sim::ScanResult last;  // the physics model's last scan (its sigma the scan's)
   for (int r = 0; r < repeats; ++r) {
     for (Model& m : models) {
       const auto t0 = clk::now();
       const double c0 = bench::process_cpu_seconds();
-      sim::ScanResult res = p.simulator->scan(p.cameras, p.laser, p.trajectory, scene.housing, so);
-      if (m.noise) {
-        if (m.noise->model == sim::NoiseModelKind::physics) {
-          const auto ts = clk::now();
-          const double cs = bench::process_cpu_seconds();
-          p.simulator->stripe_sigma(res, p.cameras, p.laser, p.trajectory, *m.noise);
-          stripe_t.push_back(since(ts));
-          stripe_cpu.push_back(bench::process_cpu_seconds() - cs);
-        }
+      sim::ScanOptions o = so;
+      if (m.noise && m.noise->model == sim::NoiseModelKind::physics) o.physics_noise = m.noise;  // the sigma while tracing
+      sim::ScanResult res = p.simulator->scan(p.cameras, p.laser, p.trajectory, scene.housing, o);
+      if (m.noise && m.cloud) {
         std::vector<sim::MeasuredPoint> cloud;
         if (m.rendered) {
           const auto ts = clk::now();
@@ -178,13 +178,15 @@ int main(int argc, char** argv) {
       frames = res.metrics.frames;
       points = res.metrics.points;
       m.metrics = res.metrics;
-      if (m.noise == &physics && r + 1 == repeats) last = std::move(res);
+      if (m.noise == &physics && m.cloud && r + 1 == repeats) last = std::move(res);
     }
   }
-  // The per-point sigma alone on the last scan, its arrays already there (the compute alone):
-  // Simulator::stripe_sigma against the plain per-point oracle of the tests (every closed form
-  // through calc at every point; the simulator's code before 2026-12-22), alternating; and the
-  // two compared point by point.
+  // The per-point sigma alone on the last scan, its arrays already there (the compute alone): the
+  // separate pass Simulator::stripe_sigma against the plain per-point oracle of the tests (every
+  // closed form through calc at every point; the simulator's code before 2026-12-22),
+  // alternating; and the scan's sigma, the pass's and the oracle's compared point by point.
+  const std::vector<float> scan_sv = last.sigma_v_px, scan_sz = last.sigma_z_mm;
+  const sim::Metrics scan_metrics = last.metrics;
   std::vector<double> new_t, new_cpu, ref_t, ref_cpu;
   test::ReferenceSigma ref;
   for (int r = 0; r < repeats; ++r) {
@@ -199,13 +201,25 @@ int main(int argc, char** argv) {
     ref_t.push_back(since(ts));
     ref_cpu.push_back(bench::process_cpu_seconds() - cs);
   }
-  std::size_t differ = 0;
-  double max_dz = 0;
-  for (std::size_t i = 0; i < ref.sigma_z_mm.size(); ++i)
-    if (ref.sigma_v_px[i] != last.sigma_v_px[i] || ref.sigma_z_mm[i] != last.sigma_z_mm[i]) {
-      ++differ;
-      max_dz = std::max(max_dz, double(std::abs(ref.sigma_z_mm[i] - last.sigma_z_mm[i])));
-    }
+  // Points whose sigma differs between a and b (either array), and the largest |d sigma_z|.
+  auto differ = [&](const std::vector<float>& av, const std::vector<float>& az, const std::vector<float>& bv,
+                    const std::vector<float>& bz, double& max_dz) {
+    std::size_t n = av.size() == bv.size() ? 0 : std::max(av.size(), bv.size());
+    max_dz = 0;
+    for (std::size_t i = 0; i < std::min(av.size(), bv.size()); ++i)
+      if (av[i] != bv[i] || az[i] != bz[i]) {
+        ++n;
+        max_dz = std::max(max_dz, double(std::abs(az[i] - bz[i])));
+      }
+    return n;
+  };
+  double max_dz_ref = 0, max_dz_pass = 0;
+  const std::size_t differ_ref = differ(ref.sigma_v_px, ref.sigma_z_mm, scan_sv, scan_sz, max_dz_ref);
+  const std::size_t differ_pass = differ(last.sigma_v_px, last.sigma_z_mm, scan_sv, scan_sz, max_dz_pass);
+  const bool same_quantiles = scan_metrics.sigma_v_px.median == last.metrics.sigma_v_px.median &&
+                              scan_metrics.sigma_v_px.p95 == last.metrics.sigma_v_px.p95 &&
+                              scan_metrics.sigma_z_mm.median == last.metrics.sigma_z_mm.median &&
+                              scan_metrics.sigma_z_mm.p95 == last.metrics.sigma_z_mm.p95;
 
   const double plain = bench::median(models[0].seconds), plain_cpu = bench::median(models[0].cpu);
   fmt::print("bench_noise_models: {} | {} frames, {} points | {} threads | median of {} rounds, models alternating\n",
@@ -215,31 +229,37 @@ int main(int argc, char** argv) {
   for (const Model& m : models) {
     const double t = bench::median(m.seconds), c = bench::median(m.cpu);
     const bool ph = m.noise && m.noise->model == sim::NoiseModelKind::physics;
-    fmt::print("{:<40} {:>10.4f} {:>8.3f} {:>12.4f} {:>8.3f} {:>10.3f} {:>11.3f} {:>12} {:>12}\n", m.name,
-               1e3 * t / double(frames), t / plain, 1e3 * c / double(frames), c / plain_cpu, 1e3 * m.rms_dz_mm,
-               1e3 * m.median_abs_dz_mm,
+    const bool dz = m.noise && m.cloud;
+    fmt::print("{:<40} {:>10.4f} {:>8.3f} {:>12.4f} {:>8.3f} {:>10} {:>11} {:>12} {:>12}\n", m.name,
+               1e3 * t / double(frames), t / plain, 1e3 * c / double(frames), c / plain_cpu,
+               dz ? fmt::format("{:.3f}", 1e3 * m.rms_dz_mm) : "-", dz ? fmt::format("{:.3f}", 1e3 * m.median_abs_dz_mm) : "-",
                ph ? fmt::format("{:.2f} um", 1e3 * m.metrics.sigma_z_mm.median) : "-",
                ph ? fmt::format("{:.2f} um", 1e3 * m.metrics.sigma_z_mm.p95) : "-");
   }
-  const double t_an = bench::median(models[2].seconds), t_ph = bench::median(models[3].seconds);
-  const double c_an = bench::median(models[2].cpu), c_ph = bench::median(models[3].cpu);
+  const double t_sg = bench::median(models[1].seconds), c_sg = bench::median(models[1].cpu);
+  fmt::print("scan + physics sigma - plain scan (the sigma's cost; goal at most 20 %): wall {:.4f} s = {:.1f} % of the "
+             "plain scan ({:.4f} s), CPU {:.4f} s = {:.1f} % ({:.4f} s)\n",
+             t_sg - plain, 100 * (t_sg - plain) / plain, plain, c_sg - plain_cpu, 100 * (c_sg - plain_cpu) / plain_cpu,
+             plain_cpu);
+  const double t_an = bench::median(models[3].seconds), t_ph = bench::median(models[4].seconds);
+  const double c_an = bench::median(models[3].cpu), c_ph = bench::median(models[4].cpu);
   fmt::print("physics - analytic: wall {:.4f} s = {:.1f} % of the plain scan, CPU {:.4f} s = {:.1f} %\n", t_ph - t_an,
              100 * (t_ph - t_an) / plain, c_ph - c_an, 100 * (c_ph - c_an) / plain_cpu);
-  fmt::print("Simulator::stripe_sigma in the rounds: wall {:.4f} s = {:.1f} % of the plain scan, CPU {:.4f} s = {:.1f} %\n",
-             bench::median(stripe_t), 100 * bench::median(stripe_t) / plain, bench::median(stripe_cpu),
-             100 * bench::median(stripe_cpu) / plain_cpu);
-  fmt::print("per-point sigma on the last scan, alternating: Simulator::stripe_sigma wall {:.4f} s, CPU {:.4f} s "
-             "({:.3f} us CPU per point); the plain oracle wall {:.4f} s, CPU {:.4f} s ({:.3f} us); CPU ratio {:.3f}\n",
+  fmt::print("per-point sigma on the last scan, alternating: the separate pass Simulator::stripe_sigma wall {:.4f} s, CPU "
+             "{:.4f} s ({:.3f} us CPU per point, {:.1f} % of the plain scan's CPU); the plain oracle wall {:.4f} s, CPU "
+             "{:.4f} s ({:.3f} us); CPU ratio {:.3f}\n",
              bench::median(new_t), bench::median(new_cpu), 1e6 * bench::median(new_cpu) / double(points),
-             bench::median(ref_t), bench::median(ref_cpu), 1e6 * bench::median(ref_cpu) / double(points),
-             bench::median(new_cpu) / bench::median(ref_cpu));
-  fmt::print("  points whose sigma differs from the oracle's: {} of {} (max |d sigma_z| {:.3g} mm)\n", differ,
-             ref.sigma_z_mm.size(), max_dz);
+             100 * bench::median(new_cpu) / plain_cpu, bench::median(ref_t), bench::median(ref_cpu),
+             1e6 * bench::median(ref_cpu) / double(points), bench::median(new_cpu) / bench::median(ref_cpu));
+  fmt::print("  points whose sigma (the scan's) differs from the oracle's: {} of {} (max |d sigma_z| {:.3g} mm); from the "
+             "separate pass's: {} (max {:.3g} mm); quantiles {}\n",
+             differ_ref, ref.sigma_z_mm.size(), max_dz_ref, differ_pass, max_dz_pass,
+             same_quantiles ? "the same" : "DIFFER");
   if (rendered)
     fmt::print("rendered - none: wall {:.4f} s = {:.1f} % of the plain scan (detect_lines + measure_range_detected: "
                "{:.4f} s; the line's peak {:g} e-)\n",
-               bench::median(models.back().seconds) - bench::median(models[1].seconds),
-               100 * (bench::median(models.back().seconds) - bench::median(models[1].seconds)) / plain,
+               bench::median(models.back().seconds) - bench::median(models[2].seconds),
+               100 * (bench::median(models.back().seconds) - bench::median(models[2].seconds)) / plain,
                bench::median(rendered_t), stripe.peak_electrons);
   return 0;
 }

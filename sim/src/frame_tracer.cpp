@@ -62,6 +62,7 @@ struct FrameTracer::Frame {
   Eigen::Vector3d origin_table;
   Eigen::Vector3f origin_local;  // the laser origin in the BVH's frame
   Eigen::Vector3d laser_n_table;
+  Eigen::Matrix3d R_rt;  // T_rig_from_table's rotation (the physics sigma's normals; set with a PointSigma only)
 };
 
 struct FrameTracer::View {
@@ -114,8 +115,10 @@ class FrameTracer::Columns {
 };
 
 FrameTracer::FrameTracer(const SimulatorState& m, const std::vector<CameraModel>& cameras, const LaserModel& laser,
-                         int samples, const Trajectory& trajectory, const std::vector<int>& frame_ids)
-    : m_(m), cameras_(cameras), fan_(laser), samples_(samples), trajectory_(trajectory), frame_ids_(frame_ids) {
+                         int samples, const Trajectory& trajectory, const std::vector<int>& frame_ids,
+                         const PointSigma* sigma)
+    : m_(m), cameras_(cameras), fan_(laser), samples_(samples), trajectory_(trajectory), frame_ids_(frame_ids),
+      sigma_(sigma) {
   fan_.samples = samples;
   dirs_rig_.resize(samples);
   for (int i = 0; i < samples; ++i) dirs_rig_[i] = fan_.ray_dir(i);
@@ -129,6 +132,8 @@ void FrameTracer::trace(FrameToken& t, FrameScratch& s) const {
   t.obs.clear();
   t.px.clear();
   t.pz.clear();
+  t.sv.clear();
+  t.sz.clear();
   t.rays = t.occluded_laser = t.occluded_camera = t.outside_view = t.out_of_focus = 0;
   t.refined_rays = 0;
   t.rolling_skew_max_mm = 0;
@@ -140,6 +145,7 @@ void FrameTracer::trace(FrameToken& t, FrameScratch& s) const {
   f.origin_table = f.T_table_from_rig * fan_.origin_rig;
   f.origin_local = (f.origin_table - m_.centre).cast<float>();
   f.laser_n_table = f.R_tr * fan_.plane_normal();
+  if (sigma_) f.R_rt = f.pose->T_rig_from_table.linear();
   if (s.hits.size() != static_cast<std::size_t>(samples_)) {
     s.hits.assign(samples_, Hit{});
     s.cs.assign(samples_, CamSample{});
@@ -469,8 +475,10 @@ void FrameTracer::trace_splits(const Frame& f, const View& v, FrameToken& t, Fra
 }
 
 // Triangulates each column's winner once, as the sensor does from its (u, v); the height per
-// pixel |dZ_rig/dv| comes from the same ray (analytic Jacobian, triangulation.hpp). Clears the
-// winners, and adds the profile's ps_x values.
+// pixel |dZ_rig/dv| comes from the same ray (analytic Jacobian, triangulation.hpp). With a
+// PointSigma, each point's sigma from that point and height per pixel, while they are at hand
+// (the values of Simulator::stripe_sigma's pass, which triangulates the stored (u, v) again).
+// Clears the winners, and adds the profile's ps_x values.
 void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, FrameScratch& s,
                               const Columns& cols) const {
   const CameraModel& cam = *v.cam;
@@ -512,6 +520,12 @@ void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, Fram
     t.obs.push_back(Observation{f.frame, static_cast<int>(v.c), best.triangle, Eigen::Vector2d(col, row_v),
                                 f.R_tr * p + f.T_table_from_rig.translation()});
     s.rig.push_back(p);
+    if (sigma_) {
+      float sv, sz;
+      sigma_->at(v.c, p, dz_dv, f.R_rt, best.triangle, sv, sz);
+      t.sv.push_back(sv);
+      t.sz.push_back(sz);
+    }
     // ps_z: the height of one v step (one pixel, or a 3D camera's peak-mode step), times a
     // colour camera's channel pitch along v.
     if (std::isfinite(dz_dv))

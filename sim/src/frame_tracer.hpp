@@ -10,6 +10,7 @@
 #include <Eigen/Geometry>
 
 #include "lts/sim/simulator.hpp"
+#include "point_sigma.hpp"
 #include "scan_storage.hpp"
 #include "simulator_state.hpp"
 #include "triangulation.hpp"
@@ -72,12 +73,15 @@ struct FrameScratch {
 class FrameTracer {
  public:
   // The scan's constants: cameras, the laser with `samples` fan samples, and the simulated frames
-  // (frame_ids: indices into trajectory.frames). Keeps references to all but the laser.
+  // (frame_ids: indices into trajectory.frames); sigma, when not null, the physics noise model's
+  // per-point sigma. Keeps references to all but the laser.
   FrameTracer(const SimulatorState& m, const std::vector<CameraModel>& cameras, const LaserModel& laser,
-              int samples, const Trajectory& trajectory, const std::vector<int>& frame_ids);
+              int samples, const Trajectory& trajectory, const std::vector<int>& frame_ids,
+              const PointSigma* sigma = nullptr);
 
   // Traces simulated frame t.fi into t: laser fan, per camera visibility, projection, one point
-  // per column, triangulation, and the per-point ps_x / ps_z values. Thread-safe (s per thread).
+  // per column, triangulation, the per-point ps_x / ps_z values and, with a PointSigma, each
+  // point's sigma_v / sigma_z (t.sv, t.sz). Thread-safe (s per thread).
   void trace(FrameToken& t, FrameScratch& s) const;
 
   std::size_t columns() const { return columns_; }  // an upper bound on the points of one frame
@@ -109,6 +113,7 @@ class FrameTracer {
   int samples_;
   const Trajectory& trajectory_;
   const std::vector<int>& frame_ids_;
+  const PointSigma* sigma_;
   std::vector<Eigen::Vector3d> dirs_rig_;  // the fan's ray directions
   double dtheta_;                          // the angle between neighbouring fan rays
   std::vector<Eigen::Vector3d> cam_centres_;

@@ -37,7 +37,7 @@ struct ScanArrayAccess {
   static void set_size(ScanArray<T>& a, std::size_t n) noexcept { a.set_size(n); }
 };
 
-// Copies n T (plain data, a multiple of 8 bytes, 8-byte aligned) to dst with non-temporal stores
+// Copies n T (plain data, a multiple of 4 bytes, 4-byte aligned) to dst with non-temporal stores
 // where SSE2 has them: the scan's output (hundreds of MB, read again only by later passes) goes
 // to memory without first being read into the cache. Fenced, so the pipeline's hand-over
 // publishes it.
@@ -45,10 +45,18 @@ template <class T>
 void stream_copy(const T* src, std::size_t n, T* dst) {
   static_assert(std::is_trivially_destructible_v<T>);  // plain data (Eigen types are, without being "trivially copyable")
 #if defined(__SSE2__) && defined(__x86_64__)
-  static_assert(sizeof(T) % 8 == 0 && alignof(T) >= 8);
+  static_assert(sizeof(T) % 4 == 0 && alignof(T) >= 4);
   const char* s = reinterpret_cast<const char*>(src);
   char* d = reinterpret_cast<char*>(dst);
   std::size_t bytes = n * sizeof(T);
+  auto put4 = [&] {
+    int bits;
+    std::memcpy(&bits, s, 4);
+    _mm_stream_si32(reinterpret_cast<int*>(d), bits);
+    s += 4, d += 4, bytes -= 4;
+  };
+  if constexpr (sizeof(T) % 8 != 0)  // 4-byte elements (the sigmas): to an 8-byte boundary
+    if (bytes >= 4 && reinterpret_cast<std::uintptr_t>(d) % 8 != 0) put4();
   auto put8 = [&] {
     long long bits;
     std::memcpy(&bits, s, 8);
@@ -59,6 +67,8 @@ void stream_copy(const T* src, std::size_t n, T* dst) {
   for (; bytes >= 16; s += 16, d += 16, bytes -= 16)
     _mm_stream_si128(reinterpret_cast<__m128i*>(d), _mm_loadu_si128(reinterpret_cast<const __m128i*>(s)));
   if (bytes >= 8) put8();
+  if constexpr (sizeof(T) % 8 != 0)
+    if (bytes >= 4) put4();
   _mm_sfence();
 #else
   std::uninitialized_copy(src, src + n, dst);
@@ -72,6 +82,7 @@ struct FrameToken {
   std::vector<Observation> obs;
   std::vector<double> px;  // squared X spacing to the next column of the same profile
   std::vector<double> pz;  // |dZ_rig / dv| at each point (finite only)
+  std::vector<float> sv, sz;  // the physics noise model's sigma_v (px), sigma_z (mm) per observation (ScanOptions::physics_noise)
   std::size_t rays = 0, occluded_laser = 0, occluded_camera = 0, outside_view = 0, out_of_focus = 0;
   std::size_t refined_rays = 0;  // of rays: traced by the fan's refinement
   double rolling_skew_max_mm = 0;  // rolling shutter: the frame's largest row-time shift
@@ -82,6 +93,7 @@ struct FrameToken {
 // (into the Metrics). reserve and append run between or in frame order; write in parallel.
 class ScanOutput {
   ScanResult& result_;
+  bool sigma_;  // with the physics noise model's sigmas (sv, sz)
   std::size_t n_obs_ = 0, n_px_ = 0, n_pz_ = 0;
 
  public:
@@ -89,12 +101,17 @@ class ScanOutput {
     FrameToken* token = nullptr;
     std::size_t obs = 0, px = 0, pz = 0;  // output offsets
   };
-  ScanOutput(ScanResult& result, std::size_t n_frames) : result_(result), frame_start(n_frames + 1, 0) {}
+  ScanOutput(ScanResult& result, std::size_t n_frames, bool sigma = false)
+      : result_(result), sigma_(sigma), frame_start(n_frames + 1, 0) {}
   // Capacity for `points` more observations (and values) after those appended.
   void reserve(std::size_t points) {
     ScanArrayAccess::reserve(result_.observations, n_obs_ + points);
     ScanArrayAccess::reserve(px, n_px_ + points);
     ScanArrayAccess::reserve(pz, n_pz_ + points);
+    if (sigma_) {
+      ScanArrayAccess::reserve(sv, n_obs_ + points);
+      ScanArrayAccess::reserve(sz, n_obs_ + points);
+    }
   }
   // The next frame in order (token t): its offsets, frame_start and the ray counts.
   Slot append(FrameToken* t);
@@ -104,6 +121,7 @@ class ScanOutput {
   void finish();
 
   ScanArray<double> px, pz;               // see FrameToken
+  ScanArray<float> sv, sz;                // see FrameToken (with the sigmas only)
   std::vector<std::size_t> frame_start;  // observation offsets per simulated frame, and the end
 };
 

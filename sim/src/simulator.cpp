@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -103,9 +104,19 @@ ScanResult Simulator::scan(const std::vector<CameraModel>& cameras, const LaserM
   const std::size_t n_frames = frame_ids.size();
 
   // Tracing: the pipeline over frames, the tracer for each, the storage they are appended to.
-  const detail::FrameTracer tracer(m, cameras, laser, samples, trajectory, frame_ids);
-  detail::ScanOutput out(result, n_frames);
+  // The physics noise model's per-point sigma, computed where each point is made (its checks
+  // before any tracing).
+  std::optional<detail::PointSigma> sigma;
+  if (options.physics_noise && options.physics_noise->model == NoiseModelKind::physics)
+    sigma.emplace(cameras, laser, *options.physics_noise, m.normals);
+  const detail::FrameTracer tracer(m, cameras, laser, samples, trajectory, frame_ids, sigma ? &*sigma : nullptr);
+  detail::ScanOutput out(result, n_frames, sigma.has_value());
   detail::run_frame_pipeline(tracer, n_frames, m.embree->threads(), options, out);
+  if (sigma) {
+    result.sigma_v_px.assign(out.sv.begin(), out.sv.end());
+    result.sigma_z_mm.assign(out.sz.begin(), out.sz.end());
+    detail::stripe_sigma_quantiles(result);
+  }
   Metrics& mt = result.metrics;
   mt.frames = n_frames;
   mt.points = result.observations.size();

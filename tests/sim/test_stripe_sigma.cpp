@@ -140,7 +140,9 @@ TEST_CASE("physics noise: the scene keys, the catalogue defaults and the errors"
 namespace {
 
 // Simulator::stripe_sigma against the plain per-point oracle (stripe_sigma_reference.hpp), every
-// point's float to the last bit; returns how many points have a sigma (> 0).
+// point's float to the last bit, and the scan's own sigma (ScanOptions::physics_noise: computed
+// where the tracer makes each point) against both, with the same observations as the plain scan;
+// returns how many points have a sigma (> 0).
 std::size_t check_against_reference(const sim::Scene& scene, const sim::NoiseSpec& noise, int frame_stride) {
   const sim::PreparedScene p = sim::prepare_scene(scene, 2);
   sim::ScanOptions so;
@@ -174,6 +176,27 @@ std::size_t check_against_reference(const sim::Scene& scene, const sim::NoiseSpe
   CHECK(r.metrics.sigma_z_mm.p95 == nearest_rank(ref.sigma_z_mm, 0.95));
   CHECK(r.metrics.sigma_z_mm.at_q == r.metrics.sigma_z_mm.p95);
   CHECK(r.metrics.sigma_z_mm.n == ref.sigma_z_mm.size());
+
+  sim::ScanOptions with = so;
+  with.physics_noise = &noise;
+  const sim::ScanResult t = p.simulator->scan(p.cameras, p.laser, p.trajectory, scene.housing, with);
+  REQUIRE(t.observations.size() == r.observations.size());
+  REQUIRE(t.sigma_v_px.size() == r.observations.size());
+  REQUIRE(t.sigma_z_mm.size() == r.observations.size());
+  std::size_t moved = 0, differ_scan = 0;
+  for (std::size_t i = 0; i < r.observations.size(); ++i) {
+    if (t.observations[i].uv != r.observations[i].uv || t.observations[i].triangle != r.observations[i].triangle)
+      ++moved;
+    if (t.sigma_v_px[i] != ref.sigma_v_px[i] || t.sigma_z_mm[i] != ref.sigma_z_mm[i]) ++differ_scan;
+  }
+  CHECK(moved == 0);
+  CHECK_MESSAGE(differ_scan == 0, differ_scan << " of " << ref.sigma_v_px.size() << " of the scan's sigmas differ");
+  CHECK(t.metrics.sigma_v_px.median == r.metrics.sigma_v_px.median);
+  CHECK(t.metrics.sigma_v_px.p95 == r.metrics.sigma_v_px.p95);
+  CHECK(t.metrics.sigma_z_mm.median == r.metrics.sigma_z_mm.median);
+  CHECK(t.metrics.sigma_z_mm.p95 == r.metrics.sigma_z_mm.p95);
+  CHECK(t.metrics.sigma_z_mm.at_q == r.metrics.sigma_z_mm.at_q);
+  CHECK(t.metrics.sigma_v_px.n == r.observations.size());
   return positive;
 }
 
@@ -253,4 +276,52 @@ TEST_CASE("physics noise: stripe_sigma's per-call checks name the bad input as t
   z = scene.noise;
   z.physics.line_width_vs_distance = {{300, 0.1}, {200, 0.2}};
   throws(z, "distances must ascend");
+  z = scene.noise;
+  z.physics.cameras.push_back(z.physics.cameras[0]);
+  throws(z, "2 cameras' parameters for 1 cameras");
+  z = scene.noise;
+  z.model = sim::NoiseModelKind::analytic;
+  throws(z, "model is not \"physics\"");
+  // A per-point check: an aperture f / N = 1000 mm wider than twice the camera's distance to
+  // every point (about 300 mm), so sin u_obs >= 1 at the first point (calc::speckle_sin_u_obs).
+  z = scene.noise;
+  z.physics.cameras[0].f_mm = 1000;
+  z.physics.cameras[0].f_number = 1;
+  throws(z, "sin u_obs >= 1");
+}
+
+TEST_CASE("physics noise: the scan's own sigma throws as stripe_sigma does, and only with the physics model") {
+  const sim::Scene scene = test::scene_from(test::plate_scene(150, 30, "", kPhysics + "snr = 50\n"));
+  const sim::PreparedScene p = sim::prepare_scene(scene, 2);
+  sim::ScanOptions so;
+  so.coverage = false;
+  so.clearance = false;
+  auto throws = [&](const sim::NoiseSpec& z, const char* needle) {
+    sim::ScanOptions o = so;
+    o.physics_noise = &z;
+    try {
+      (void)p.simulator->scan(p.cameras, p.laser, p.trajectory, scene.housing, o);
+      FAIL("accepted: " << std::string(needle));
+    } catch (const std::invalid_argument& e) {
+      CHECK_MESSAGE(std::string(e.what()).find(needle) != std::string::npos, e.what());
+    }
+  };
+  sim::NoiseSpec z = scene.noise;
+  z.physics.cameras[0].snr = 0;
+  throws(z, "snr");  // before tracing
+  z = scene.noise;
+  z.physics.cameras[0].f_mm = 1000;
+  z.physics.cameras[0].f_number = 1;
+  throws(z, "sin u_obs >= 1");  // at a point, while tracing
+  // Another model (or none): no sigma, and the same scan.
+  const sim::ScanResult plain = p.simulator->scan(p.cameras, p.laser, p.trajectory, scene.housing, so);
+  sim::NoiseSpec analytic;
+  sim::ScanOptions o = so;
+  o.physics_noise = &analytic;
+  const sim::ScanResult a = p.simulator->scan(p.cameras, p.laser, p.trajectory, scene.housing, o);
+  CHECK(a.sigma_v_px.empty());
+  CHECK(a.sigma_z_mm.empty());
+  CHECK(a.metrics.sigma_v_px.n == 0);
+  REQUIRE(a.observations.size() == plain.observations.size());
+  CHECK(a.observations.size() > 1000);
 }

@@ -59,6 +59,7 @@ class InstanceTrials {
     so_.clearance = false;
     so_.frame_stride = opt.frame_stride;
     so_.samples_override = opt.samples_override;
+    so_.physics_noise = &scene.noise;  // the physics model: each point's sigma made by the scan
   }
 
   // Runs trials values[0].size() .. t1 - 1.
@@ -67,7 +68,6 @@ class InstanceTrials {
       const Placement pl = instance_placement(scene_, opt_.seed, t);
       Simulator st(sim_.part_cad(), pl, fixtures_, scene_.coverage, opt_.threads);
       ScanResult scan = st.scan(cameras_, laser_, trajectory_, scene_.housing, so_);
-      if (scene_.noise.model == NoiseModelKind::physics) st.stripe_sigma(scan, cameras_, laser_, trajectory_, scene_.noise);
       const bool with_samples = t < opt_.sample_std_trials;
       const PointModel m = build_point_model(sim_.part_cad(), scan, scene_.part, pl, cameras_, laser_, trajectory_,
                                              with_samples ? samples_part : std::vector<Eigen::Vector3d>{},

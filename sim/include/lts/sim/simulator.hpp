@@ -180,6 +180,12 @@ struct ScanOptions {
   // Output reserved per pipeline run (points): the scan's upper bound (one point per column per
   // frame) up to this; a longer scan runs in several, its arrays growing between them.
   std::size_t reserve_points = std::size_t{1} << 26;
+  // The scene's noise (not owned; outlives the scan), or nullptr. With model physics the scan
+  // computes each point's sigma where the tracer makes the point (ScanResult::sigma_v_px,
+  // sigma_z_mm and their quantiles: the values of Simulator::stripe_sigma, bit for bit, without
+  // its second pass over the observations), and throws std::invalid_argument as stripe_sigma
+  // does on bad physics parameters; any other model, or nullptr: no sigma (no cost).
+  const NoiseSpec* physics_noise = nullptr;
   std::function<void(double)> progress;  // fraction of frames traced, from any thread
 };
 
@@ -195,7 +201,7 @@ struct SimulatorState;   // what a Simulator holds (sim/src/simulator_state.hpp)
 // touching it, so only the part written costs memory, and its frames write straight into place.
 // Its storage (blocks kept between scans, in 2 MB pages) is private to lts_sim: the members that
 // allocate or free are defined in sim/src/scan_storage.cpp, for the element types it
-// instantiates (Observation, double).
+// instantiates (Observation, double, float).
 template <class T>
 class ScanArray {
   static_assert(std::is_trivially_destructible_v<T>);  // released without destroying
@@ -239,13 +245,14 @@ class ScanArray {
 };
 extern template class ScanArray<Observation>;
 extern template class ScanArray<double>;
+extern template class ScanArray<float>;
 
 struct ScanResult {
   ScanArray<Observation> observations;  // sorted by (frame, camera, u)
   Metrics metrics;
   std::vector<unsigned char> sample_covered;  // per coverage sample (see Simulator::samples())
   // Per observation, the physics noise model's sigma of v (px) and of the height (mm): filled by
-  // Simulator::stripe_sigma, empty otherwise.
+  // the scan with ScanOptions::physics_noise or by Simulator::stripe_sigma, empty otherwise.
   std::vector<float> sigma_v_px, sigma_z_mm;
 };
 
