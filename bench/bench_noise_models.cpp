@@ -24,7 +24,9 @@
 //
 //   build/bin/bench_noise_models [--scene examples/plate_flatness.toml] [--threads 2] [--repeats 5]
 //        [--sigma-px 0.03] [--wavelength-nm 660] [--line-width-mm 0.1] [--f-number N] [--snr S]
-//        [--peak cog|gauss|zero] [--no-rendered]
+//        [--peak cog|gauss|zero] [--no-rendered] [--sigma-only]
+// --sigma-only: the plain scan and the scan with the physics sigma alone (the goal metric), then
+// the separate pass and the oracle.
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -53,11 +55,12 @@ int main(int argc, char** argv) {
   int threads = 2, repeats = 5;
   double sigma_px = -1, wavelength = 660, line_width = 0.1, f_number = 0, snr = 0;
   std::string peak = "cog";
-  bool rendered = true;
+  bool rendered = true, sigma_only = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--no-rendered") {
+    if (a == "--no-rendered" || a == "--sigma-only") {
       rendered = false;
+      sigma_only = sigma_only || a == "--sigma-only";
       continue;
     }
     if (i + 1 >= argc) { std::fprintf(stderr, "bench_noise_models: %s needs a value\n", a.c_str()); return 2; }
@@ -123,14 +126,16 @@ int main(int argc, char** argv) {
   std::vector<Model> models;
   models.push_back({"plain scan (no measured cloud)", nullptr, false, true, {}, {}, 0, 0, {}});
   models.push_back({"scan + physics sigma (no measured cloud)", &physics, false, false, {}, {}, 0, 0, {}});
-  models.push_back({"none: ideal cloud", &none, false, true, {}, {}, 0, 0, {}});
-  models.push_back({fmt::format("analytic: sigma_l {:g} px", analytic.laser_sigma_px), &analytic, false, true, {}, {}, 0, 0, {}});
-  models.push_back({"physics: speckle + peak detector", &physics, false, true, {}, {}, 0, 0, {}});
+  if (!sigma_only) models.push_back({"none: ideal cloud", &none, false, true, {}, {}, 0, 0, {}});
+  if (!sigma_only) {
+    models.push_back({fmt::format("analytic: sigma_l {:g} px", analytic.laser_sigma_px), &analytic, false, true, {}, {}, 0, 0, {}});
+    models.push_back({"physics: speckle + peak detector", &physics, false, true, {}, {}, 0, 0, {}});
+  }
   // The physics model's peak-detector part alone (C = 0): what the rendered stripe, which has no
   // speckle, should leave.
   sim::NoiseSpec physics_peak = physics;
   physics_peak.physics.speckle_contrast = 0;
-  models.push_back({"physics, peak detector alone (C = 0)", &physics_peak, false, true, {}, {}, 0, 0, {}});
+  if (!sigma_only) models.push_back({"physics, peak detector alone (C = 0)", &physics_peak, false, true, {}, {}, 0, 0, {}});
   if (rendered)
     models.push_back({fmt::format("rendered stripe + {} peak detection", peak), &none, true, true, {}, {}, 0, 0, {}});
   std::vector<double> rendered_t;
@@ -178,7 +183,7 @@ int main(int argc, char** argv) {
       frames = res.metrics.frames;
       points = res.metrics.points;
       m.metrics = res.metrics;
-      if (m.noise == &physics && m.cloud && r + 1 == repeats) last = std::move(res);
+      if (m.noise == &physics && (m.cloud || sigma_only) && r + 1 == repeats) last = std::move(res);
     }
   }
   // The per-point sigma alone on the last scan, its arrays already there (the compute alone): the
@@ -241,10 +246,21 @@ int main(int argc, char** argv) {
              "plain scan ({:.4f} s), CPU {:.4f} s = {:.1f} % ({:.4f} s)\n",
              t_sg - plain, 100 * (t_sg - plain) / plain, plain, c_sg - plain_cpu, 100 * (c_sg - plain_cpu) / plain_cpu,
              plain_cpu);
-  const double t_an = bench::median(models[3].seconds), t_ph = bench::median(models[4].seconds);
-  const double c_an = bench::median(models[3].cpu), c_ph = bench::median(models[4].cpu);
-  fmt::print("physics - analytic: wall {:.4f} s = {:.1f} % of the plain scan, CPU {:.4f} s = {:.1f} %\n", t_ph - t_an,
-             100 * (t_ph - t_an) / plain, c_ph - c_an, 100 * (c_ph - c_an) / plain_cpu);
+  // The same per round (the two scans run one after the other in each round, so a change of the
+  // machine's load between rounds cancels), its median.
+  std::vector<double> dt, dc;
+  for (int r = 0; r < repeats; ++r) {
+    dt.push_back(models[1].seconds[r] - models[0].seconds[r]);
+    dc.push_back(models[1].cpu[r] - models[0].cpu[r]);
+  }
+  fmt::print("  per round, median: wall {:.4f} s = {:.1f} %, CPU {:.4f} s = {:.1f} % of the plain scan\n",
+             bench::median(dt), 100 * bench::median(dt) / plain, bench::median(dc), 100 * bench::median(dc) / plain_cpu);
+  if (!sigma_only) {
+    const double t_an = bench::median(models[3].seconds), t_ph = bench::median(models[4].seconds);
+    const double c_an = bench::median(models[3].cpu), c_ph = bench::median(models[4].cpu);
+    fmt::print("physics - analytic: wall {:.4f} s = {:.1f} % of the plain scan, CPU {:.4f} s = {:.1f} %\n", t_ph - t_an,
+               100 * (t_ph - t_an) / plain, c_ph - c_an, 100 * (c_ph - c_an) / plain_cpu);
+  }
   fmt::print("per-point sigma on the last scan, alternating: the separate pass Simulator::stripe_sigma wall {:.4f} s, CPU "
              "{:.4f} s ({:.3f} us CPU per point, {:.1f} % of the plain scan's CPU); the plain oracle wall {:.4f} s, CPU "
              "{:.4f} s ({:.3f} us); CPU ratio {:.3f}\n",

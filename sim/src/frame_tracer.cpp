@@ -485,6 +485,7 @@ void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, Fram
   const Triangulator& tri = triangulators_[v.c];
   const std::size_t first = t.obs.size();
   s.rig.clear();
+  s.dz_dv.clear();
   for (int col = cols.lo; col <= cols.hi; ++col) {
     const Candidate best = s.best[col];
     if (best.triangle < 0) continue;
@@ -520,16 +521,21 @@ void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, Fram
     t.obs.push_back(Observation{f.frame, static_cast<int>(v.c), best.triangle, Eigen::Vector2d(col, row_v),
                                 f.R_tr * p + f.T_table_from_rig.translation()});
     s.rig.push_back(p);
-    if (sigma_) {
-      float sv, sz;
-      sigma_->at(v.c, p, dz_dv, f.R_rt, best.triangle, sv, sz);
-      t.sv.push_back(sv);
-      t.sz.push_back(sz);
-    }
+    if (sigma_) s.dz_dv.push_back(dz_dv);
     // ps_z: the height of one v step (one pixel, or a 3D camera's peak-mode step), times a
     // colour camera's channel pitch along v.
     if (std::isfinite(dz_dv))
       t.pz.push_back(std::abs(dz_dv) * (cam.v_step_px > 0 ? cam.v_step_px : 1.0) * cam.line_pitch_v_px);
+  }
+  // The physics sigma of the profile's points, in a loop of its own: each point's chain of
+  // divisions and square roots is independent of the next one's, so the processor overlaps them
+  // (interleaved with the triangulation above, one point's waited for the next).
+  if (sigma_) {
+    const std::size_t n = t.obs.size();
+    t.sv.resize(n);
+    t.sz.resize(n);
+    for (std::size_t i = first; i < n; ++i)
+      sigma_->at(v.c, s.rig[i - first], s.dz_dv[i - first], f.R_rt, t.obs[i].triangle, t.sv[i], t.sz[i]);
   }
   // ps_x: spacing of neighbouring columns (of the channel, for a colour camera) in this profile.
   const double du = cam.line_pitch_u_px;

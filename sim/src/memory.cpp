@@ -79,8 +79,11 @@ MemoryEstimate estimate_scan_memory(const Simulator& simulator, const std::vecto
                                       static_cast<std::size_t>(std::max(0, c.K.vres))));
   }
   // The scan's arrays (Observation, and per point one spacing each across and in height), and
-  // with frame images the measured cloud as a whole.
-  e.bytes_per_point = sizeof(Observation) + 2 * sizeof(double) + (measured_whole ? sizeof(MeasuredPoint) : 0);
+  // with frame images the measured cloud as a whole. With the physics sigma made by the scan
+  // (ScanOptions::physics_noise), its two floats per point.
+  const bool sigma = options.physics_noise && options.physics_noise->model == NoiseModelKind::physics;
+  e.bytes_per_point = sizeof(Observation) + 2 * sizeof(double) + (sigma ? 2 * sizeof(float) : 0) +
+                      (measured_whole ? sizeof(MeasuredPoint) : 0);
   e.points_bytes = mul_sat(mul_sat(e.frames, e.columns), e.bytes_per_point);
   // A frame image: float accumulation plus one row of bytes.
   if (image_frames > 0) e.images_bytes = mul_sat(pixels, sizeof(float) + 1);

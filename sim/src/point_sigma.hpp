@@ -35,8 +35,9 @@ class PointSigma {
   // R_rig_from_table the frame's rotation, triangle the hit part triangle. (0, 0) where dz_dv is
   // not finite or 0 (the point's v moves no height). Throws std::invalid_argument, naming the
   // input, where the point is so near the camera's pupil that sin u_obs >= 1.
-  void at(std::size_t ci, const Eigen::Vector3d& p, double dz_dv, const Eigen::Matrix3d& R_rig_from_table,
-          int triangle, float& sigma_v_px, float& sigma_z_mm) const {
+  [[gnu::always_inline]] void at(std::size_t ci, const Eigen::Vector3d& p, double dz_dv,
+                                 const Eigen::Matrix3d& R_rig_from_table, int triangle, float& sigma_v_px,
+                                 float& sigma_z_mm) const {
     sigma_v_px = sigma_z_mm = 0.0f;
     if (!std::isfinite(dz_dv) || dz_dv == 0) return;
     const CameraModel& cam = cameras_[ci];

@@ -136,15 +136,18 @@ void ScanArray<T>::release() noexcept {
 
 template class ScanArray<Observation>;
 template class ScanArray<double>;
-template class ScanArray<float>;
 
 namespace detail {
 
 ScanOutput::Slot ScanOutput::append(FrameToken* token) {
   const FrameToken& t = *token;
   Slot slot{token, n_obs_, n_px_, n_pz_};
-  if (sigma_ && (t.sv.size() != t.obs.size() || t.sz.size() != t.obs.size()))
-    throw std::logic_error("scan: a frame's sigmas do not match its observations");
+  if (sigma_) {
+    if (t.sv.size() != t.obs.size() || t.sz.size() != t.obs.size())
+      throw std::logic_error("scan: a frame's sigmas do not match its observations");
+    result_.sigma_v_px.insert(result_.sigma_v_px.end(), t.sv.begin(), t.sv.end());
+    result_.sigma_z_mm.insert(result_.sigma_z_mm.end(), t.sz.begin(), t.sz.end());
+  }
   n_obs_ += t.obs.size(), n_px_ += t.px.size(), n_pz_ += t.pz.size();
   frame_start[t.fi + 1] = n_obs_;
   Metrics& mt = result_.metrics;
@@ -163,20 +166,12 @@ void ScanOutput::write(const Slot& slot) {
   stream_copy(t.obs.data(), t.obs.size(), ScanArrayAccess::raw(result_.observations) + slot.obs);
   stream_copy(t.px.data(), t.px.size(), ScanArrayAccess::raw(px) + slot.px);
   stream_copy(t.pz.data(), t.pz.size(), ScanArrayAccess::raw(pz) + slot.pz);
-  if (sigma_) {  // one per observation: at the observations' offset
-    stream_copy(t.sv.data(), t.sv.size(), ScanArrayAccess::raw(sv) + slot.obs);
-    stream_copy(t.sz.data(), t.sz.size(), ScanArrayAccess::raw(sz) + slot.obs);
-  }
 }
 
 void ScanOutput::finish() {
   ScanArrayAccess::set_size(result_.observations, n_obs_);
   ScanArrayAccess::set_size(px, n_px_);
   ScanArrayAccess::set_size(pz, n_pz_);
-  if (sigma_) {
-    ScanArrayAccess::set_size(sv, n_obs_);
-    ScanArrayAccess::set_size(sz, n_obs_);
-  }
 }
 
 }  // namespace detail

@@ -37,7 +37,7 @@ struct ScanArrayAccess {
   static void set_size(ScanArray<T>& a, std::size_t n) noexcept { a.set_size(n); }
 };
 
-// Copies n T (plain data, a multiple of 4 bytes, 4-byte aligned) to dst with non-temporal stores
+// Copies n T (plain data, a multiple of 8 bytes, 8-byte aligned) to dst with non-temporal stores
 // where SSE2 has them: the scan's output (hundreds of MB, read again only by later passes) goes
 // to memory without first being read into the cache. Fenced, so the pipeline's hand-over
 // publishes it.
@@ -45,18 +45,10 @@ template <class T>
 void stream_copy(const T* src, std::size_t n, T* dst) {
   static_assert(std::is_trivially_destructible_v<T>);  // plain data (Eigen types are, without being "trivially copyable")
 #if defined(__SSE2__) && defined(__x86_64__)
-  static_assert(sizeof(T) % 4 == 0 && alignof(T) >= 4);
+  static_assert(sizeof(T) % 8 == 0 && alignof(T) >= 8);
   const char* s = reinterpret_cast<const char*>(src);
   char* d = reinterpret_cast<char*>(dst);
   std::size_t bytes = n * sizeof(T);
-  auto put4 = [&] {
-    int bits;
-    std::memcpy(&bits, s, 4);
-    _mm_stream_si32(reinterpret_cast<int*>(d), bits);
-    s += 4, d += 4, bytes -= 4;
-  };
-  if constexpr (sizeof(T) % 8 != 0)  // 4-byte elements (the sigmas): to an 8-byte boundary
-    if (bytes >= 4 && reinterpret_cast<std::uintptr_t>(d) % 8 != 0) put4();
   auto put8 = [&] {
     long long bits;
     std::memcpy(&bits, s, 8);
@@ -67,8 +59,6 @@ void stream_copy(const T* src, std::size_t n, T* dst) {
   for (; bytes >= 16; s += 16, d += 16, bytes -= 16)
     _mm_stream_si128(reinterpret_cast<__m128i*>(d), _mm_loadu_si128(reinterpret_cast<const __m128i*>(s)));
   if (bytes >= 8) put8();
-  if constexpr (sizeof(T) % 8 != 0)
-    if (bytes >= 4) put4();
   _mm_sfence();
 #else
   std::uninitialized_copy(src, src + n, dst);
@@ -90,10 +80,12 @@ struct FrameToken {
 
 // The scan's output while frames are appended: the observations (into the ScanResult), the
 // per-point ps_x / ps_z values, each simulated frame's first observation, and the ray counts
-// (into the Metrics). reserve and append run between or in frame order; write in parallel.
+// (into the Metrics). reserve and append run between or in frame order; write in parallel. With
+// the physics sigma, append also appends the frame's sigmas to the ScanResult's vectors (reserved
+// for the upper bound: the one copy of them, made in order, 8 bytes a point).
 class ScanOutput {
   ScanResult& result_;
-  bool sigma_;  // with the physics noise model's sigmas (sv, sz)
+  bool sigma_;  // with the physics noise model's sigmas (FrameToken sv, sz)
   std::size_t n_obs_ = 0, n_px_ = 0, n_pz_ = 0;
 
  public:
@@ -109,8 +101,8 @@ class ScanOutput {
     ScanArrayAccess::reserve(px, n_px_ + points);
     ScanArrayAccess::reserve(pz, n_pz_ + points);
     if (sigma_) {
-      ScanArrayAccess::reserve(sv, n_obs_ + points);
-      ScanArrayAccess::reserve(sz, n_obs_ + points);
+      result_.sigma_v_px.reserve(n_obs_ + points);
+      result_.sigma_z_mm.reserve(n_obs_ + points);
     }
   }
   // The next frame in order (token t): its offsets, frame_start and the ray counts.
@@ -121,7 +113,6 @@ class ScanOutput {
   void finish();
 
   ScanArray<double> px, pz;               // see FrameToken
-  ScanArray<float> sv, sz;                // see FrameToken (with the sigmas only)
   std::vector<std::size_t> frame_start;  // observation offsets per simulated frame, and the end
 };
 

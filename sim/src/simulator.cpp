@@ -112,11 +112,7 @@ ScanResult Simulator::scan(const std::vector<CameraModel>& cameras, const LaserM
   const detail::FrameTracer tracer(m, cameras, laser, samples, trajectory, frame_ids, sigma ? &*sigma : nullptr);
   detail::ScanOutput out(result, n_frames, sigma.has_value());
   detail::run_frame_pipeline(tracer, n_frames, m.embree->threads(), options, out);
-  if (sigma) {
-    result.sigma_v_px.assign(out.sv.begin(), out.sv.end());
-    result.sigma_z_mm.assign(out.sz.begin(), out.sz.end());
-    detail::stripe_sigma_quantiles(result);
-  }
+  if (sigma) detail::stripe_sigma_quantiles(result);
   Metrics& mt = result.metrics;
   mt.frames = n_frames;
   mt.points = result.observations.size();

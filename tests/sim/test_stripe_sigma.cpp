@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "lts/calc/stripe_noise.hpp"
+#include "lts/sim/memory.hpp"
 #include "lts/sim/noise.hpp"
 #include "lts/sim/scene.hpp"
 #include "lts/sim/simulator.hpp"
@@ -324,4 +325,14 @@ TEST_CASE("physics noise: the scan's own sigma throws as stripe_sigma does, and 
   CHECK(a.metrics.sigma_v_px.n == 0);
   REQUIRE(a.observations.size() == plain.observations.size());
   CHECK(a.observations.size() > 1000);
+  // The memory estimate counts the scan's two floats per point only with the physics model:
+  // 56 + 2 x 8 bytes per point, + 2 x 4.
+  const sim::MemoryEstimate e0 = sim::estimate_scan_memory(*p.simulator, p.cameras, p.trajectory, so);
+  const sim::MemoryEstimate ea = sim::estimate_scan_memory(*p.simulator, p.cameras, p.trajectory, o);
+  sim::ScanOptions op = so;
+  op.physics_noise = &scene.noise;
+  const sim::MemoryEstimate ep = sim::estimate_scan_memory(*p.simulator, p.cameras, p.trajectory, op);
+  CHECK(e0.bytes_per_point == 72);
+  CHECK(ea.bytes_per_point == 72);
+  CHECK(ep.bytes_per_point == 80);
 }

@@ -201,7 +201,7 @@ struct SimulatorState;   // what a Simulator holds (sim/src/simulator_state.hpp)
 // touching it, so only the part written costs memory, and its frames write straight into place.
 // Its storage (blocks kept between scans, in 2 MB pages) is private to lts_sim: the members that
 // allocate or free are defined in sim/src/scan_storage.cpp, for the element types it
-// instantiates (Observation, double, float).
+// instantiates (Observation, double).
 template <class T>
 class ScanArray {
   static_assert(std::is_trivially_destructible_v<T>);  // released without destroying
@@ -245,7 +245,6 @@ class ScanArray {
 };
 extern template class ScanArray<Observation>;
 extern template class ScanArray<double>;
-extern template class ScanArray<float>;
 
 struct ScanResult {
   ScanArray<Observation> observations;  // sorted by (frame, camera, u)
