@@ -62,6 +62,7 @@ struct FrameTracer::Frame {
   Eigen::Vector3d origin_table;
   Eigen::Vector3f origin_local;  // the laser origin in the BVH's frame
   Eigen::Vector3d laser_n_table;
+  Eigen::Matrix3d R_rt;  // T_rig_from_table's rotation (the physics sigma's normals; set with a PointSigma only)
 };
 
 struct FrameTracer::View {
@@ -114,8 +115,10 @@ class FrameTracer::Columns {
 };
 
 FrameTracer::FrameTracer(const SimulatorState& m, const std::vector<CameraModel>& cameras, const LaserModel& laser,
-                         int samples, const Trajectory& trajectory, const std::vector<int>& frame_ids)
-    : m_(m), cameras_(cameras), fan_(laser), samples_(samples), trajectory_(trajectory), frame_ids_(frame_ids) {
+                         int samples, const Trajectory& trajectory, const std::vector<int>& frame_ids,
+                         const PointSigma* sigma)
+    : m_(m), cameras_(cameras), fan_(laser), samples_(samples), trajectory_(trajectory), frame_ids_(frame_ids),
+      sigma_(sigma) {
   fan_.samples = samples;
   dirs_rig_.resize(samples);
   for (int i = 0; i < samples; ++i) dirs_rig_[i] = fan_.ray_dir(i);
@@ -129,6 +132,8 @@ void FrameTracer::trace(FrameToken& t, FrameScratch& s) const {
   t.obs.clear();
   t.px.clear();
   t.pz.clear();
+  t.sv.clear();
+  t.sz.clear();
   t.rays = t.occluded_laser = t.occluded_camera = t.outside_view = t.out_of_focus = 0;
   t.refined_rays = 0;
   t.rolling_skew_max_mm = 0;
@@ -140,6 +145,7 @@ void FrameTracer::trace(FrameToken& t, FrameScratch& s) const {
   f.origin_table = f.T_table_from_rig * fan_.origin_rig;
   f.origin_local = (f.origin_table - m_.centre).cast<float>();
   f.laser_n_table = f.R_tr * fan_.plane_normal();
+  if (sigma_) f.R_rt = f.pose->T_rig_from_table.linear();
   if (s.hits.size() != static_cast<std::size_t>(samples_)) {
     s.hits.assign(samples_, Hit{});
     s.cs.assign(samples_, CamSample{});
@@ -469,14 +475,17 @@ void FrameTracer::trace_splits(const Frame& f, const View& v, FrameToken& t, Fra
 }
 
 // Triangulates each column's winner once, as the sensor does from its (u, v); the height per
-// pixel |dZ_rig/dv| comes from the same ray (analytic Jacobian, triangulation.hpp). Clears the
-// winners, and adds the profile's ps_x values.
+// pixel |dZ_rig/dv| comes from the same ray (analytic Jacobian, triangulation.hpp). With a
+// PointSigma, each point's sigma from that point and height per pixel, while they are at hand
+// (the values of Simulator::stripe_sigma's pass, which triangulates the stored (u, v) again).
+// Clears the winners, and adds the profile's ps_x values.
 void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, FrameScratch& s,
                               const Columns& cols) const {
   const CameraModel& cam = *v.cam;
   const Triangulator& tri = triangulators_[v.c];
   const std::size_t first = t.obs.size();
   s.rig.clear();
+  s.dz_dv.clear();
   for (int col = cols.lo; col <= cols.hi; ++col) {
     const Candidate best = s.best[col];
     if (best.triangle < 0) continue;
@@ -512,10 +521,21 @@ void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, Fram
     t.obs.push_back(Observation{f.frame, static_cast<int>(v.c), best.triangle, Eigen::Vector2d(col, row_v),
                                 f.R_tr * p + f.T_table_from_rig.translation()});
     s.rig.push_back(p);
+    if (sigma_) s.dz_dv.push_back(dz_dv);
     // ps_z: the height of one v step (one pixel, or a 3D camera's peak-mode step), times a
     // colour camera's channel pitch along v.
     if (std::isfinite(dz_dv))
       t.pz.push_back(std::abs(dz_dv) * (cam.v_step_px > 0 ? cam.v_step_px : 1.0) * cam.line_pitch_v_px);
+  }
+  // The physics sigma of the profile's points, in a loop of its own: each point's chain of
+  // divisions and square roots is independent of the next one's, so the processor overlaps them
+  // (interleaved with the triangulation above, one point's waited for the next).
+  if (sigma_) {
+    const std::size_t n = t.obs.size();
+    t.sv.resize(n);
+    t.sz.resize(n);
+    for (std::size_t i = first; i < n; ++i)
+      sigma_->at(v.c, s.rig[i - first], s.dz_dv[i - first], f.R_rt, t.obs[i].triangle, t.sv[i], t.sz[i]);
   }
   // ps_x: spacing of neighbouring columns (of the channel, for a colour camera) in this profile.
   const double du = cam.line_pitch_u_px;

@@ -8,6 +8,7 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <stdexcept>
 #include <new>
 #include <utility>
 
@@ -141,6 +142,12 @@ namespace detail {
 ScanOutput::Slot ScanOutput::append(FrameToken* token) {
   const FrameToken& t = *token;
   Slot slot{token, n_obs_, n_px_, n_pz_};
+  if (sigma_) {
+    if (t.sv.size() != t.obs.size() || t.sz.size() != t.obs.size())
+      throw std::logic_error("scan: a frame's sigmas do not match its observations");
+    result_.sigma_v_px.insert(result_.sigma_v_px.end(), t.sv.begin(), t.sv.end());
+    result_.sigma_z_mm.insert(result_.sigma_z_mm.end(), t.sz.begin(), t.sz.end());
+  }
   n_obs_ += t.obs.size(), n_px_ += t.px.size(), n_pz_ += t.pz.size();
   frame_start[t.fi + 1] = n_obs_;
   Metrics& mt = result_.metrics;

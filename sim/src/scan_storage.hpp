@@ -72,6 +72,7 @@ struct FrameToken {
   std::vector<Observation> obs;
   std::vector<double> px;  // squared X spacing to the next column of the same profile
   std::vector<double> pz;  // |dZ_rig / dv| at each point (finite only)
+  std::vector<float> sv, sz;  // the physics noise model's sigma_v (px), sigma_z (mm) per observation (ScanOptions::physics_noise)
   std::size_t rays = 0, occluded_laser = 0, occluded_camera = 0, outside_view = 0, out_of_focus = 0;
   std::size_t refined_rays = 0;  // of rays: traced by the fan's refinement
   double rolling_skew_max_mm = 0;  // rolling shutter: the frame's largest row-time shift
@@ -79,9 +80,12 @@ struct FrameToken {
 
 // The scan's output while frames are appended: the observations (into the ScanResult), the
 // per-point ps_x / ps_z values, each simulated frame's first observation, and the ray counts
-// (into the Metrics). reserve and append run between or in frame order; write in parallel.
+// (into the Metrics). reserve and append run between or in frame order; write in parallel. With
+// the physics sigma, append also appends the frame's sigmas to the ScanResult's vectors (reserved
+// for the upper bound: the one copy of them, made in order, 8 bytes a point).
 class ScanOutput {
   ScanResult& result_;
+  bool sigma_;  // with the physics noise model's sigmas (FrameToken sv, sz)
   std::size_t n_obs_ = 0, n_px_ = 0, n_pz_ = 0;
 
  public:
@@ -89,12 +93,17 @@ class ScanOutput {
     FrameToken* token = nullptr;
     std::size_t obs = 0, px = 0, pz = 0;  // output offsets
   };
-  ScanOutput(ScanResult& result, std::size_t n_frames) : result_(result), frame_start(n_frames + 1, 0) {}
+  ScanOutput(ScanResult& result, std::size_t n_frames, bool sigma = false)
+      : result_(result), sigma_(sigma), frame_start(n_frames + 1, 0) {}
   // Capacity for `points` more observations (and values) after those appended.
   void reserve(std::size_t points) {
     ScanArrayAccess::reserve(result_.observations, n_obs_ + points);
     ScanArrayAccess::reserve(px, n_px_ + points);
     ScanArrayAccess::reserve(pz, n_pz_ + points);
+    if (sigma_) {
+      result_.sigma_v_px.reserve(n_obs_ + points);
+      result_.sigma_z_mm.reserve(n_obs_ + points);
+    }
   }
   // The next frame in order (token t): its offsets, frame_start and the ray counts.
   Slot append(FrameToken* t);
