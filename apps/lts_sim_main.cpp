@@ -259,6 +259,9 @@ void scan(const Options& o, std::size_t memory_budget, SceneRun& s) {
   options.frame_stride = o.stride;
   options.samples_override = o.samples;
   options.quantile = s.scene.requirements.quantile;
+  // The physics noise model: each point's sigma from its geometry, where the tracer makes the
+  // point (DESIGN.md "Stripe noise from physics"); nothing for any other model.
+  options.physics_noise = &s.scene.noise;
   const bool bar = !o.quiet && !o.json && isatty(STDERR_FILENO);
   if (bar)
     options.progress = [](double f) {
@@ -271,9 +274,6 @@ void scan(const Options& o, std::size_t memory_budget, SceneRun& s) {
                           memory_budget, s.scene.file.string(), s.images);
   s.result = p.simulator->scan(p.cameras, p.laser, p.trajectory, s.scene.housing, options);
   if (bar) std::fprintf(stderr, "\n");
-  // The physics noise model: each point's sigma from its geometry (DESIGN.md "Stripe noise from physics").
-  if (s.scene.noise.model == sim::NoiseModelKind::physics)
-    p.simulator->stripe_sigma(s.result, p.cameras, p.laser, p.trajectory, s.scene.noise);
 }
 
 // Points first to last of the measured cloud into dst (noise of eqs. 7 and 11), at --peaks'

@@ -394,24 +394,18 @@ double peak_sigma_v_px(PeakDetector d, double line_width_px, double snr) {
   return snr < 100 ? fo * bilinear(ratio_table(d), lw, ln_snr(snr)) : fo;
 }
 
-namespace {
-constexpr double kCurveStepsPerPx = 1024;
-}
-
 PeakSigmaCurve::PeakSigmaCurve(PeakDetector d, double snr) : detector_(d), snr_(snr) {
-  const auto n = static_cast<std::size_t>((kPeakCurveMaxWidthPx - kMinLineWidthPx) * kCurveStepsPerPx) + 1;
+  const auto n = static_cast<std::size_t>((kPeakCurveMaxWidthPx - kMinLineWidthPx) * kStepsPerPx) + 1;
   sigma_v_px_.resize(n);
   for (std::size_t k = 0; k < n; ++k)
-    sigma_v_px_[k] = peak_sigma_v_px(d, kMinLineWidthPx + static_cast<double>(k) / kCurveStepsPerPx, snr);
+    sigma_v_px_[k] = peak_sigma_v_px(d, kMinLineWidthPx + static_cast<double>(k) / kStepsPerPx, snr);
+  last_ = static_cast<double>(n - 1);
 }
 
-double PeakSigmaCurve::operator()(double line_width_px) const {
-  if (!(line_width_px > 0)) return peak_sigma_v_px(detector_, line_width_px, snr_);  // throws, naming it
-  const double x = (std::max(line_width_px, kMinLineWidthPx) - kMinLineWidthPx) * kCurveStepsPerPx;
-  if (!(x < static_cast<double>(sigma_v_px_.size() - 1))) return peak_sigma_v_px(detector_, line_width_px, snr_);
-  const auto k = static_cast<std::size_t>(x);
-  const double t = x - static_cast<double>(k);
-  return sigma_v_px_[k] + t * (sigma_v_px_[k + 1] - sigma_v_px_[k]);
+double PeakSigmaCurve::outside(double line_width_px) const {
+  // below the floor (a positive width is taken as the floor) the first node; w <= 0 and NaN throw
+  if (line_width_px > 0 && line_width_px < kMinLineWidthPx) return sigma_v_px_.front();
+  return peak_sigma_v_px(detector_, line_width_px, snr_);
 }
 
 }  // namespace lts::calc

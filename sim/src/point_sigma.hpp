@@ -77,7 +77,7 @@ class PointSigma {
         w_px = distorted_width_px(cam, p, half);
       }
     }
-    const double sv_peak = w_px == calc::kMinLineWidthPx ? k.sv_peak_min_px : peak_sigma_v(ci, w_px);
+    const double sv_peak = k.peak(w_px);
     const double sv_speckle = sz_speckle / g;
     const double sv = std::sqrt(sv_peak * sv_peak + sv_speckle * sv_speckle);
     sigma_v_px = static_cast<float>(sv);
@@ -89,7 +89,7 @@ class PointSigma {
     Eigen::Vector3d centre_rig;
     double speckle_k;       // C lambda / (pi f / N), mm: sigma_z,speckle = speckle_k dist / sin(theta)
     double dist_min2_mm2;   // (f / N / 2)^2: a point this close to the pupil has sin u_obs >= 1
-    double sv_peak_min_px;  // the peak detector's sigma_v at the narrowest line (kMinLineWidthPx)
+    calc::PeakSigmaCurve peak;  // the peak detector's sigma_v over the width, at the camera's snr
     bool distorted;
   };
   // sin(1e-9)^2: the triangulation angle theta within 1e-9 rad of 0 or pi has no speckle term
@@ -99,7 +99,6 @@ class PointSigma {
   [[noreturn]] void throw_too_near(std::size_t ci, double b2) const;
   double width_at(double dist_mm) const;  // the width table at the distance from the laser
   static double distorted_width_px(const CameraModel& cam, const Eigen::Vector3d& p, const Eigen::Vector3d& half);
-  double peak_sigma_v(std::size_t ci, double w_px) const;  // calc::peak_sigma_v_px at the camera's snr
 
   const std::vector<CameraModel>& cameras_;
   const PhysicsNoiseSpec& ph_;

@@ -132,7 +132,7 @@ detail::PointSigma::PointSigma(const std::vector<CameraModel>& cameras, const La
     // sigma_z = C lambda / (2 pi sin u_obs sin theta) with sin u_obs = (f / N) / (2 dist)
     // (Dorsch et al. 1994; calc::speckle_sigma_z_mm, calc::speckle_sin_u_obs)
     pcs_.push_back({cameras[c].centre_rig(), ph.speckle_contrast * ph.wavelength_used_nm * 1e-6 / (M_PI * pupil),
-                    0.25 * pupil * pupil, calc::peak_sigma_v_px(detector_, calc::kMinLineWidthPx, pc.snr),  // checks the snr
+                    0.25 * pupil * pupil, calc::PeakSigmaCurve(detector_, pc.snr),  // checks the snr
                     !cameras[c].K.distortion.is_zero()});
   }
   width_table_ = !ph.line_width_vs_distance.empty();
@@ -154,10 +154,6 @@ double detail::PointSigma::distorted_width_px(const CameraModel& cam, const Eige
   const auto va = cam.K.image_from_camera(cam.T_cam_from_rig * (p + half));
   const auto vb = cam.K.image_from_camera(cam.T_cam_from_rig * (p - half));
   return va && vb ? std::max(calc::kMinLineWidthPx, std::abs(va->y() - vb->y())) : calc::kMinLineWidthPx;
-}
-
-double detail::PointSigma::peak_sigma_v(std::size_t ci, double w_px) const {
-  return calc::peak_sigma_v_px(detector_, w_px, ph_.cameras[ci].snr);
 }
 
 void detail::stripe_sigma_quantiles(ScanResult& r) {

@@ -2,7 +2,7 @@
 // An oracle for Simulator::stripe_sigma (DESIGN.md "Stripe noise from physics"): each point's
 // sigma written the plain way, every term through the calc closed form it names
 // (calc::speckle_sin_u_obs, calc::speckle_sigma_z_mm, calc::line_width_at_mm,
-// calc::Intrinsics::image_from_camera, calc::peak_sigma_v_px) at every point, the normal from the
+// calc::Intrinsics::image_from_camera, calc::PeakSigmaCurve) at every point, the normal from the
 // triangle's vertices, nothing precomputed. It is the simulator's first implementation (before the
 // per-call constants of 2026-12-22), kept here so that tests/sim/test_stripe_sigma.cpp can check
 // the fast one against it bit for bit and bench/bench_noise_models.cpp can time both in one run.
@@ -40,6 +40,10 @@ inline ReferenceSigma reference_stripe_sigma(const sim::Simulator& simulator, co
   std::vector<sim::detail::Triangulator> tri;
   for (const auto& cam : cameras) tri.emplace_back(cam, laser);
   const Eigen::Vector3d e = laser.plane_normal();
+  // The peak detector's sigma_v through calc's curve of it at each camera's snr (what the scan's
+  // physics noise evaluates; the curve against calc::peak_sigma_v_px is tests/calc's).
+  std::vector<calc::PeakSigmaCurve> peak;
+  for (const auto& pc : ph.cameras) peak.emplace_back(detector, pc.snr);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 2048), [&](const auto& r) {
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
       const sim::Observation& o = obs[i];
@@ -77,7 +81,7 @@ inline ReferenceSigma reference_stripe_sigma(const sim::Simulator& simulator, co
           if (a && b) w_px = std::max(calc::kMinLineWidthPx, std::abs(a->y() - b->y()));
         }
       }
-      const double sv_peak = calc::peak_sigma_v_px(detector, w_px, pc.snr);
+      const double sv_peak = peak[static_cast<std::size_t>(o.camera)](w_px);
       const double sv_speckle = sz_speckle / g;
       const double sv = std::sqrt(sv_peak * sv_peak + sv_speckle * sv_speckle);
       out.sigma_v_px[i] = static_cast<float>(sv);

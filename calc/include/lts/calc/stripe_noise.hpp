@@ -4,6 +4,7 @@
 // detector's noise from the line's width on the sensor and the signal-to-noise ratio, a simple
 // light budget for that ratio, and which of pixel, peak detection or speckle binds. Pure math,
 // no I/O. Lengths in mm, angles in radians (*_rad), widths on the sensor in pixels (*_px).
+#include <cstddef>
 #include <numbers>
 #include <optional>
 #include <string_view>
@@ -110,17 +111,26 @@ double peak_sigma_v_px(PeakDetector d, double line_width_px, double snr);
 // within 3.1e-4 relative, all within 4e-3 (the centre of gravity at snr 1000 near 11.7 px)
 // (tests/calc/test_stripe_noise.cpp). Throws as peak_sigma_v_px for snr <= 0 and, when called, for
 // w <= 0.
+inline constexpr double kPeakCurveMaxWidthPx = 16.0;
 class PeakSigmaCurve {
  public:
+  static constexpr double kStepsPerPx = 1024;
   PeakSigmaCurve(PeakDetector d, double snr);
-  double operator()(double line_width_px) const;
+  double operator()(double line_width_px) const {
+    const double x = (line_width_px - kMinLineWidthPx) * kStepsPerPx;
+    if (!(x >= 0 && x < last_)) return outside(line_width_px);
+    const auto k = static_cast<std::size_t>(x);
+    const double t = x - static_cast<double>(k);
+    return sigma_v_px_[k] + t * (sigma_v_px_[k + 1] - sigma_v_px_[k]);
+  }
 
  private:
+  double outside(double line_width_px) const;  // peak_sigma_v_px, or the floor's value
   PeakDetector detector_;
   double snr_;
-  std::vector<double> sigma_v_px_;  // at kMinLineWidthPx + k / kSteps
+  double last_ = 0;                 // the last node's index
+  std::vector<double> sigma_v_px_;  // at kMinLineWidthPx + k / kStepsPerPx
 };
-inline constexpr double kPeakCurveMaxWidthPx = 16.0;
 
 // The Cramer-Rao bound of the same problem (an unbiased estimator's floor), for reference:
 // sigma_v >= sqrt(2 s / sqrt(pi)) / snr (the sum over pixels taken as an integral, s >~ 0.5 px).
