@@ -58,3 +58,10 @@ if(TARGET lts_sim)
   target_include_directories(bench_noise_models PRIVATE ${PROJECT_SOURCE_DIR}/tests/sim ${PROJECT_SOURCE_DIR}/sim/src)
   target_compile_definitions(bench_noise_models PRIVATE LTS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
+
+# --- bench_speckle: the stripe image's 2D speckle screen against the 1D per-column one -----------
+if(TARGET lts_sim)
+  add_executable(bench_speckle bench_speckle.cpp)
+  target_link_libraries(bench_speckle PRIVATE lts_sim TBB::tbb fmt::fmt lts_warnings)
+  target_compile_definitions(bench_speckle PRIVATE LTS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()

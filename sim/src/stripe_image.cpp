@@ -10,6 +10,7 @@
 #include <optional>
 
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include "lts/sim/noise.hpp"
@@ -278,6 +279,217 @@ struct ColumnWork {
 };
 }  // namespace
 
+namespace {
+
+// ---- The 2D speckle screen (DESIGN.md "Speckle simulation") -------------------------------------
+// A strip: observations of one frame and camera on neighbouring columns (each next column within
+// the camera's line pitch of the last) whose line moves by at most kStripMaxJumpPx between them
+// (a larger jump is a step in the part: another surface, an independent screen), at most
+// kStripMaxColumns long and its screen's estimated samples within kStripMaxSamples (the strip's
+// columns and row span, widened by the grid's margins, at the spacing of its narrowest line).
+constexpr int kStripMaxColumns = 512;
+constexpr double kStripMaxJumpPx = 2;
+constexpr double kStripMaxSamples = static_cast<double>(std::size_t{1} << 21);
+
+// Samples per pixel along each axis for a line of sigma_geom under the cut-off (cycles/px): the
+// 2D grid's spacing (calc::speckle_spacing_2d, at most 1/4 px) rounded down to 1 / k px, so each
+// pixel holds k x k samples.
+int samples_per_px(double sigma_geom_px, double cutoff_per_px) {
+  if (!(cutoff_per_px > 0)) return 1;
+  const double d = calc::speckle_spacing_2d(sigma_geom_px, cutoff_per_px, 0.25);
+  return static_cast<int>(std::ceil(1 / d - 1e-9));
+}
+
+double strip_samples(int columns, int rows, double cutoff_per_px, int k) {
+  const double margin = cutoff_per_px > 0 ? 2 * 4 / cutoff_per_px : 0.0;  // speckle_grid_2d's 4 / f_c either side
+  return (columns + margin) * k * ((rows + margin) * k);
+}
+
+// The strips of the observations `order` (indices into obs, sorted by frame, camera, column).
+template <class Obs>
+std::vector<std::vector<std::size_t>> make_strips(const Obs& obs,
+                                                  const std::vector<ColumnProfile>& prof,
+                                                  const std::vector<RowWindow>& win,
+                                                  const std::vector<CameraModel>& cameras,
+                                                  const std::vector<std::size_t>& order) {
+  std::vector<std::vector<std::size_t>> strips;
+  std::vector<std::size_t> cur;
+  int row_lo = 0, row_hi = 0, k = 1;
+  for (std::size_t i : order) {
+    if (win[i].count < 3) continue;
+    const Observation& o = obs[i];
+    const int c = static_cast<int>(o.uv.x());
+    bool joins = false;
+    if (!cur.empty()) {
+      const Observation& b = obs[cur.back()];
+      const int pitch = std::max(1, cameras[static_cast<std::size_t>(o.camera)].line_pitch_u_px);
+      const int lo = std::min(row_lo, win[i].first), hi = std::max(row_hi, win[i].first + win[i].count - 1);
+      const int kk = std::max(k, samples_per_px(prof[i].sigma_geom_px, prof[i].cutoff_per_px));
+      const int first_c = static_cast<int>(obs[cur.front()].uv.x());
+      joins = b.frame == o.frame && b.camera == o.camera && c > static_cast<int>(b.uv.x()) &&
+              c - static_cast<int>(b.uv.x()) <= pitch && std::abs(o.uv.y() - b.uv.y()) <= kStripMaxJumpPx &&
+              static_cast<int>(cur.size()) < kStripMaxColumns &&
+              strip_samples(c - first_c + 1, hi - lo + 1, prof[i].cutoff_per_px, kk) <= kStripMaxSamples;
+      if (joins) row_lo = lo, row_hi = hi, k = kk;
+    }
+    if (!joins) {
+      if (!cur.empty()) strips.push_back(std::move(cur));
+      cur.clear();
+      row_lo = win[i].first, row_hi = win[i].first + win[i].count - 1;
+      k = samples_per_px(prof[i].sigma_geom_px, prof[i].cutoff_per_px);
+    }
+    cur.push_back(i);
+  }
+  if (!cur.empty()) strips.push_back(std::move(cur));
+  return strips;
+}
+
+// One thread's workspace for a strip's screen.
+struct Screen2D {
+  calc::SpeckleImager2D imager;
+  std::vector<double> A, phase, amplitude, I, M, v_of_x, sigma_of_x, light_of_x;
+  std::vector<double> gains;  // kMaxWindow per member
+  std::array<double, kMaxWindow> col{};
+};
+
+// The gains of a strip's members (gains[m * kMaxWindow + j], row j of member m's window): one 2D
+// screen under the line as the strip's profiles draw it (centre, sigma_geom and light per column,
+// linear between the columns' centres, none beyond the strip's ends), the speckled over the mean
+// intensity, each summed over the pixel's k x k samples. The uniforms: noise.hpp's counter-based
+// construction on the key's 2D stream, index strip's first observation * 2^23 + 2 s (+1 for the
+// amplitude), s < 2^22 the sample: pure functions of the scene's seed.
+template <class Obs>
+void strip_gains(const Obs& obs, const std::vector<ColumnProfile>& prof,
+                 const std::vector<RowWindow>& win, const std::vector<std::size_t>& strip, std::uint64_t key,
+                 Screen2D& s) {
+  const std::size_t n = strip.size();
+  s.gains.assign(n * kMaxWindow, 1.0);
+  const double fc = prof[strip.front()].cutoff_per_px;
+  if (!(fc > 0)) return;
+  int k = 1, row_lo = std::numeric_limits<int>::max(), row_hi = std::numeric_limits<int>::min();
+  for (std::size_t i : strip) {
+    k = std::max(k, samples_per_px(prof[i].sigma_geom_px, fc));
+    row_lo = std::min(row_lo, win[i].first);
+    row_hi = std::max(row_hi, win[i].first + win[i].count - 1);
+  }
+  const double d = 1.0 / k;
+  const double c_first = static_cast<int>(obs[strip.front()].uv.x()), c_last = static_cast<int>(obs[strip.back()].uv.x());
+  calc::SpeckleGrid2D g = calc::speckle_grid_2d(c_first - 0.5, c_last + 0.5, row_lo - 0.5, row_hi + 0.5, d, fc);
+  // Align the samples to the pixels: pixel (c, r) holds x in [c - 1/2, c + 1/2), the samples at
+  // c - 1/2 + (i + 1/2) d.
+  auto align = [d](double origin, double first_edge) {
+    const double off = (first_edge + 0.5 * d - origin) / d;
+    return origin + (off - std::round(off)) * d;
+  };
+  g.x0 = align(g.x0, c_first - 0.5);
+  g.y0 = align(g.y0, row_lo - 0.5);
+  // The line per grid column x: its centre, sigma_geom and light (peak_e sigma_px, e per column),
+  // linear between the members' column centres, constant to the strip's outer pixel edges.
+  s.v_of_x.assign(g.nx, 0), s.sigma_of_x.assign(g.nx, 1), s.light_of_x.assign(g.nx, 0);
+  std::size_t m = 0;
+  for (std::size_t i = 0; i < g.nx; ++i) {
+    const double x = g.x(i);
+    if (x < c_first - 0.5 || x >= c_last + 0.5) continue;
+    while (m + 1 < n && obs[strip[m + 1]].uv.x() <= x) ++m;
+    const ColumnProfile& a = prof[strip[m]];
+    const ColumnProfile& b = prof[strip[std::min(m + 1, n - 1)]];
+    const double xa = static_cast<int>(obs[strip[m]].uv.x()), xb = static_cast<int>(obs[strip[std::min(m + 1, n - 1)]].uv.x());
+    const double t = xb > xa ? std::clamp((x - xa) / (xb - xa), 0.0, 1.0) : 0.0;
+    s.v_of_x[i] = a.v_px + t * (b.v_px - a.v_px);
+    s.sigma_of_x[i] = a.sigma_geom_px + t * (b.sigma_geom_px - a.sigma_geom_px);
+    const double la = a.peak_e > 0 ? a.peak_e * a.sigma_px : 1, lb = b.peak_e > 0 ? b.peak_e * b.sigma_px : 1;
+    s.light_of_x[i] = la + t * (lb - la);
+  }
+  const std::size_t N = g.size();
+  s.A.resize(N), s.phase.resize(N), s.amplitude.resize(N), s.I.resize(N), s.M.resize(N);
+  for (std::size_t j = 0; j < g.ny; ++j) {
+    const double y = g.y(j);
+    for (std::size_t i = 0; i < g.nx; ++i) {
+      const double z = (y - s.v_of_x[i]) / s.sigma_of_x[i];
+      s.A[j * g.nx + i] = s.light_of_x[i] / s.sigma_of_x[i] * std::exp(-0.5 * z * z);
+    }
+  }
+  const std::uint64_t key_speckle = mix64(key ^ 0x5BEC2D5CULL);
+  const std::uint64_t base = static_cast<std::uint64_t>(strip.front()) << 23;
+  for (std::size_t q = 0; q < N; ++q) {
+    const std::uint64_t index = base + 2 * q;
+    s.phase[q] = static_cast<double>(mix64(key_speckle + index * kGoldenGamma) >> 11) * 0x1.0p-53;
+    s.amplitude[q] = static_cast<double>(mix64(key_speckle + (index + 1) * kGoldenGamma) >> 11) * 0x1.0p-53;
+  }
+  s.imager.image(g, s.A, fc, s.phase, s.amplitude, s.I);
+  s.imager.mean_intensity(g, s.A, fc, s.M);
+  for (std::size_t mm = 0; mm < n; ++mm) {
+    const std::size_t o = strip[mm];
+    const auto i0 = static_cast<std::size_t>(std::lround((static_cast<int>(obs[o].uv.x()) - 0.5 + 0.5 * d - g.x0) / d));
+    for (int r = 0; r < win[o].count; ++r) {
+      const auto j0 =
+          static_cast<std::size_t>(std::lround((win[o].first + r - 0.5 + 0.5 * d - g.y0) / d));
+      double si = 0, sm = 0;
+      for (std::size_t jj = j0; jj < j0 + static_cast<std::size_t>(k); ++jj)
+        for (std::size_t ii = i0; ii < i0 + static_cast<std::size_t>(k); ++ii) {
+          si += s.I[jj * g.nx + ii];
+          sm += s.M[jj * g.nx + ii];
+        }
+      if (sm > 1e-300) s.gains[mm * kMaxWindow + static_cast<std::size_t>(r)] = si / sm;
+    }
+  }
+}
+
+// Renders the observations `subset` (indices into obs) with the 2D screen: profiles, windows,
+// strips, each strip's gains, then each column as render_column draws it; f(i, p, w, col) per
+// rendered observation (concurrently from several threads when parallel).
+template <class F>
+void render_2d(const ScanResult& ideal, const std::vector<CameraModel>& cameras, const LaserModel& laser,
+               const Trajectory& trajectory, const Simulator& simulator, const StripeSpec& spec, std::uint64_t key,
+               std::vector<std::size_t> subset, bool parallel, F&& f) {
+  const auto& obs = ideal.observations;
+  std::vector<ColumnProfile> prof(obs.size());
+  std::vector<RowWindow> win(obs.size());
+  auto profile = [&](std::size_t a, std::size_t b) {
+    for (std::size_t q = a; q < b; ++q) {
+      const std::size_t i = subset[q];
+      prof[i] = column_profile(obs[i], cameras, laser, trajectory, simulator, spec);
+      win[i] = row_window(prof[i], cameras[static_cast<std::size_t>(obs[i].camera)]);
+    }
+  };
+  if (parallel)
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, subset.size(), 1024),
+                      [&](const auto& r) { profile(r.begin(), r.end()); });
+  else
+    profile(0, subset.size());
+  std::sort(subset.begin(), subset.end(), [&](std::size_t a, std::size_t b) {
+    const Observation &x = obs[a], &y = obs[b];
+    if (x.frame != y.frame) return x.frame < y.frame;
+    if (x.camera != y.camera) return x.camera < y.camera;
+    if (x.uv.x() != y.uv.x()) return x.uv.x() < y.uv.x();
+    return a < b;
+  });
+  const auto strips = make_strips(obs, prof, win, cameras, subset);
+  tbb::enumerable_thread_specific<Screen2D> screens;
+  auto run = [&](std::size_t a, std::size_t b) {
+    Screen2D& s = screens.local();
+    for (std::size_t t = a; t < b; ++t) {
+      const auto& strip = strips[t];
+      strip_gains(obs, prof, win, strip, key, s);
+      for (std::size_t m = 0; m < strip.size(); ++m) {
+        const std::size_t i = strip[m];
+        const auto cnt = static_cast<std::size_t>(win[i].count);
+        const auto cam = static_cast<std::size_t>(obs[i].camera);
+        render_column(prof[i], spec.cameras[cam], win[i], key, i, std::span<double>(s.col.data(), cnt),
+                      std::span<const double>(s.gains.data() + m * kMaxWindow, cnt));
+        f(i, prof[i], win[i], std::span<const double>(s.col.data(), cnt));
+      }
+    }
+  };
+  if (parallel)
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, strips.size(), 1),
+                      [&](const auto& r) { run(r.begin(), r.end()); });
+  else
+    run(0, strips.size());
+}
+
+}  // namespace
+
 FrameImage render_frame(const ScanResult& ideal, const std::vector<CameraModel>& cameras, const LaserModel& laser,
                         const Trajectory& trajectory, const Simulator& simulator, const StripeSpec& spec,
                         std::uint64_t seed, int frame, int camera) {
@@ -291,8 +503,29 @@ FrameImage render_frame(const ScanResult& ideal, const std::vector<CameraModel>&
   img.bit_depth = sensor.bit_depth - shift;
   img.dn.assign(static_cast<std::size_t>(img.width) * static_cast<std::size_t>(img.height), 0);
   const std::uint64_t key = stripe_noise_key(seed);
-  ColumnWork work(spec.speckle);
   const auto& obs = ideal.observations;
+  auto place = [&](int c, const RowWindow& w, std::span<const double> col) {
+    for (int j = 0; j < w.count; ++j) {
+      const int r = w.first + j;
+      if (r < 0 || r >= img.height) continue;
+      std::uint16_t& px = img.dn[static_cast<std::size_t>(r) * static_cast<std::size_t>(img.width) + static_cast<std::size_t>(c)];
+      const auto dn = static_cast<std::uint32_t>(col[static_cast<std::size_t>(j)]) >> shift;
+      px = std::max(px, static_cast<std::uint16_t>(dn));
+    }
+  };
+  if (spec.speckle && spec.speckle_model == SpeckleModel::screen_2d) {
+    std::vector<std::size_t> subset;
+    for (std::size_t i = 0; i < obs.size(); ++i) {
+      const int c = static_cast<int>(obs[i].uv.x());
+      if (obs[i].frame == frame && obs[i].camera == camera && c >= 0 && c < img.width) subset.push_back(i);
+    }
+    render_2d(ideal, cameras, laser, trajectory, simulator, spec, key, std::move(subset), false,
+              [&](std::size_t i, const ColumnProfile&, const RowWindow& w, std::span<const double> col) {
+                place(static_cast<int>(obs[i].uv.x()), w, col);
+              });
+    return img;
+  }
+  ColumnWork work(spec.speckle);
   for (std::size_t i = 0; i < obs.size(); ++i) {
     const Observation& o = obs[i];
     if (o.frame != frame || o.camera != camera) continue;
@@ -326,6 +559,21 @@ std::vector<double> detect_lines(const ScanResult& ideal, const std::vector<Came
     saturated.assign(obs.size(), 0);
   }
   const std::uint64_t key = stripe_noise_key(seed);
+  auto detect = [&](std::size_t i, const ColumnProfile& p, const RowWindow& w, std::span<const double> col) {
+    const auto cam = static_cast<std::size_t>(obs[i].camera);
+    if (diagnostics) {
+      sigma_px[i] = static_cast<float>(p.sigma_px);
+      saturated[i] = *std::max_element(col.begin(), col.end()) >= full_scale_dn(spec.cameras[cam]);
+    }
+    calc::PeakOptions po;
+    po.zero_smooth_half_width = static_cast<int>(std::lround(0.5 * p.sigma_px));
+    if (const auto c = calc::detect_peak(detector, col, po)) v[i] = w.first + *c;
+  };
+  if (spec.speckle && spec.speckle_model == SpeckleModel::screen_2d) {
+    std::vector<std::size_t> all(obs.size());
+    for (std::size_t i = 0; i < obs.size(); ++i) all[i] = i;
+    render_2d(ideal, cameras, laser, trajectory, simulator, spec, key, std::move(all), true, detect);
+  } else
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, obs.size(), 1024), [&](const auto& r) {
     ColumnWork work(spec.speckle);
     for (std::size_t i = r.begin(); i != r.end(); ++i) {

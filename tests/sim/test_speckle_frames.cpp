@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <map>
 #include <numbers>
 #include <random>
 #include <sstream>
@@ -300,4 +301,114 @@ TEST_CASE("detect_lines' diagnostics: saturated columns by the light budget, the
       CHECK(d.saturated == 0);
     CHECK(d.sigma_median_px == doctest::Approx(0.65016).epsilon(0.02).scale(0));
   }
+}
+
+TEST_CASE("[stripe] speckle: the 2D screen correlates neighbouring columns as the pupil's speckle length says") {
+  // The plate of the test above at N 16: the cut-off on the sensor (50 / 16) / (2 x 60) / 0.66 um
+  // x 6.875 um = 0.271 cycles/px, the speckle ~1 / f_c = 3.7 px long along the line, the line's
+  // sigma_geom 0.63 px centred at v = 511.5. Per column of five frames' images (render_frame, the
+  // pixels detect_lines reads; shot and read noise made negligible: 1e6 e at the peak, no read
+  // noise), the centre of gravity over the rows round(v) +- 6 less the ideal v; its correlation
+  // between neighbouring columns u, u + 1, against the same quantity from lts/calc/speckle_2d.hpp's
+  // imager driven directly (the test's own uniforms from std::mt19937_64, the line at 0.5 px off a
+  // pixel centre, 4 x 4 samples per pixel): within 0.08 (standard errors ~0.02 each; measured 0.38
+  // and 0.40). (The linearised line statistics of the calc test, 0.50 for pixel-wide columns here,
+  // do not hold for a line this much narrower than the speckle, 0.17 / f_c: the few speckles under
+  // it make the centroid's ratio non-linear; calc's imager gives 0.33 for sample columns 0.25 / f_c
+  // apart where the quadrature gives 0.49, on grids of 0.25 and 0.0625 / f_c alike.) 12 px = 3.3 /
+  // f_c apart: |rho| < 0.1. The 1D screen per column (the earlier model): |rho| < 0.06. With the
+  // scene's noise (20 us, read noise 5 e) rho falls to 0.31: dark speckles leave columns whose
+  // centroid the noise moves. Seen failing (the stripe code broken, then restored): every column
+  // its own strip (an independent screen each), rho -0.02; every member's gains read from the
+  // strip's first column, rho 0.997.
+  const std::string base = "[stripe]\nexposure_us = 20\nbit_depth = 12\nf_number = 16\nspeckle = true\n";
+  const auto scene = lts::test::scene_from(lts::test::plate_scene(300, 30, "", base));
+  auto run = lts::test::run_scene(scene);
+  const auto& P = run.prepared;
+  auto spec = lts::sim::stripe_spec(scene, lts::catalog::Catalog::builtin());
+  REQUIRE(spec.speckle);
+  CHECK(spec.speckle_model == lts::sim::SpeckleModel::screen_2d);  // the default
+  spec.peak_electrons = 1e6;
+  spec.cameras[0].full_well_e = 1e9;
+  spec.cameras[0].read_noise_e = 0;
+  spec.cameras[0].bit_depth = 16;
+  const auto& obs = run.result.observations;
+  const int f0 = centre_frame(run.result);
+  // Per frame, the column centroid errors by column.
+  auto errors = [&](const lts::sim::StripeSpec& sp) {
+    std::vector<std::map<int, double>> e;
+    for (int f = f0 - 2; f <= f0 + 2; ++f) {
+      const auto img = lts::sim::render_frame(run.result, P.cameras, P.laser, P.trajectory, *P.simulator, sp, 1, f, 0);
+      std::map<int, double> m;
+      for (const auto& o : obs) {
+        if (o.frame != f || o.camera != 0) continue;
+        const int c = static_cast<int>(o.uv.x()), r0 = static_cast<int>(std::lround(o.uv.y()));
+        double s = 0, sr = 0;
+        for (int r = std::max(0, r0 - 6); r <= std::min(img.height - 1, r0 + 6); ++r) {
+          const double dn = img.dn[static_cast<std::size_t>(r) * static_cast<std::size_t>(img.width) + static_cast<std::size_t>(c)];
+          s += dn, sr += dn * r;
+        }
+        if (s > 0) m[c] = sr / s - o.uv.y();
+      }
+      e.push_back(std::move(m));
+    }
+    return e;
+  };
+  auto rho = [](const std::vector<std::map<int, double>>& e, int k) {
+    std::vector<std::pair<double, double>> pairs;
+    for (const auto& m : e)
+      for (const auto& [c, a] : m)
+        if (auto it = m.find(c + k); it != m.end()) pairs.emplace_back(a, it->second);
+    double ma = 0, mb = 0;
+    for (auto [a, b] : pairs) ma += a, mb += b;
+    ma /= double(pairs.size()), mb /= double(pairs.size());
+    double sab = 0, saa = 0, sbb = 0;
+    for (auto [a, b] : pairs) sab += (a - ma) * (b - mb), saa += (a - ma) * (a - ma), sbb += (b - mb) * (b - mb);
+    return sab / std::sqrt(saa * sbb);
+  };
+  const auto e2 = errors(spec);
+  spec.speckle_model = lts::sim::SpeckleModel::column_1d;
+  const auto e1 = errors(spec);
+  const double r2_1 = rho(e2, 1), r2_12 = rho(e2, 12), r1_1 = rho(e1, 1);
+  // The calc imager's own line, pixel-binned.
+  const auto prof = lts::sim::column_profile(obs[obs.size() / 2], P.cameras, P.laser, P.trajectory, *P.simulator, spec);
+  const double fc = prof.cutoff_per_px, s = prof.sigma_geom_px, d = 0.25;
+  CHECK(fc == doctest::Approx(0.2713).epsilon(1e-3).scale(0));
+  lts::calc::SpeckleGrid2D g = lts::calc::speckle_grid_2d(-0.5, 199.5, -5.5, 7.5, d, fc);
+  g.x0 = -0.5 + 0.5 * d - std::round((-0.5 + 0.5 * d - g.x0) / d) * d;  // pixel c: x in [c - 1/2, c + 1/2)
+  g.y0 = -0.5 + 0.5 * d - std::round((-0.5 + 0.5 * d - g.y0) / d) * d;
+  std::vector<double> A(g.size()), u(g.size()), a(g.size()), I(g.size());
+  lts::calc::speckle_line_illumination(g, 0.5, s, A);
+  lts::calc::SpeckleImager2D imager;
+  std::mt19937_64 rng(29);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  std::vector<std::map<int, double>> ec;
+  for (int t = 0; t < 150; ++t) {
+    for (double& x : u) x = U(rng);
+    for (double& x : a) x = U(rng);
+    imager.image(g, A, fc, u, a, I);
+    auto centroid = [&](int c) {
+      double sum = 0, sr = 0;
+      for (int r = -5; r <= 7; ++r) {
+        double e = 0;
+        const auto i0 = static_cast<std::size_t>(std::lround((c - 0.5 + 0.5 * d - g.x0) / d));
+        const auto j0 = static_cast<std::size_t>(std::lround((r - 0.5 + 0.5 * d - g.y0) / d));
+        for (std::size_t jj = j0; jj < j0 + 4; ++jj)
+          for (std::size_t ii = i0; ii < i0 + 4; ++ii) e += I[jj * g.nx + ii];
+        sum += e, sr += e * r;
+      }
+      return sr / sum - 0.5;
+    };
+    std::map<int, double> m;
+    for (int c = 0; c + 1 < 200; c += 12) m[c] = centroid(c), m[c + 1] = centroid(c + 1);
+    ec.push_back(std::move(m));
+  }
+  const double rc_1 = rho(ec, 1);
+  CAPTURE(r2_1);
+  CAPTURE(rc_1);
+  CAPTURE(r2_12);
+  CAPTURE(r1_1);
+  CHECK(std::abs(r2_1 - rc_1) < 0.08);
+  CHECK(std::abs(r2_12) < 0.1);
+  CHECK(std::abs(r1_1) < 0.06);
 }

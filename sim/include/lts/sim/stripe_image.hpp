@@ -15,6 +15,7 @@
 
 #include "lts/calc/peak_detect.hpp"
 #include "lts/calc/speckle.hpp"
+#include "lts/calc/speckle_2d.hpp"
 #include "lts/catalog/catalog.hpp"
 #include "lts/sim/scene.hpp"
 #include "lts/sim/simulator.hpp"
@@ -42,6 +43,12 @@ struct StripeCamera {
   int bit_depth = 8;
 };
 
+// How [stripe] speckle = true draws the speckle (DESIGN.md "Speckle simulation"): one 2D screen
+// per strip of neighbouring columns of a frame (lts/calc/speckle_2d.hpp; the speckle's size along
+// the line as the circular pupil makes it, neighbouring columns correlated), or one independent 1D
+// screen per column (lts/calc/speckle.hpp; the earlier model, kept for comparison: no scene key).
+enum class SpeckleModel { screen_2d, column_1d };
+
 struct StripeSpec {
   StripeLaser laser;
   std::vector<StripeCamera> cameras;  // one per scene camera
@@ -49,6 +56,7 @@ struct StripeSpec {
   double exposure_us = 100;
   double peak_electrons = 0;          // > 0: the line's peak (e per pixel) everywhere, no light budget
   bool speckle = false;               // [stripe] speckle: each column's profile times a speckle pattern
+  SpeckleModel speckle_model = SpeckleModel::screen_2d;
 };
 
 // The scene's stripe parameters from its catalogue devices (laser by [[laser]] laser = ID, each
