@@ -15,6 +15,10 @@
 //
 //   build/bin/bench_speckle [--scene examples/plate.toml] [--threads 2] [--repeats 3]
 //        [--f-number 4] [--line-width-mm 0.1] [--wavelength-nm 660] [--peak cog|gauss|zero]
+//        [--exposure-us T (the scene's light budget at T instead of half the well)]
+// The 2D screen twice: its default grid (at most 4 x 4 samples per pixel while the speckle is at
+// least half a pixel) and the exact one (StripeSpec::speckle_exact_grid), to measure what the
+// default's coarser grid leaves.
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -57,7 +61,7 @@ Spread spread(const std::vector<double>& x) {
 int main(int argc, char** argv) {
   std::string scene_path = std::string(LTS_SOURCE_DIR) + "/examples/plate.toml";
   int threads = 2, repeats = 3;
-  double f_number = 4, line_width = 0.1, wavelength = 660;
+  double f_number = 4, line_width = 0.1, wavelength = 660, exposure_us = 0;
   std::string peak = "cog";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -69,6 +73,7 @@ int main(int argc, char** argv) {
     else if (a == "--line-width-mm") line_width = std::stod(argv[++i]);
     else if (a == "--wavelength-nm") wavelength = std::stod(argv[++i]);
     else if (a == "--peak") peak = argv[++i];
+    else if (a == "--exposure-us") exposure_us = std::stod(argv[++i]);
     else { std::fprintf(stderr, "bench_speckle: unknown option %s\n", a.c_str()); return 2; }
   }
   const auto detector = calc::peak_detector_from_name(peak);
@@ -87,6 +92,7 @@ int main(int argc, char** argv) {
   stripe.laser.wavelength_nm = wavelength;
   for (auto& c : stripe.cameras) c.f_number = f_number;
   if (!stripe.cameras.empty()) stripe.peak_electrons = 0.5 * stripe.cameras[0].full_well_e;
+  if (exposure_us > 0) stripe.peak_electrons = 0, stripe.exposure_us = exposure_us;  // the light budget
 
   struct Model {
     std::string name;
@@ -94,7 +100,7 @@ int main(int argc, char** argv) {
     std::vector<double> wall, cpu;
     std::vector<double> v;
   };
-  std::vector<Model> models(3);
+  std::vector<Model> models(4);
   models[0].name = "speckle off";
   models[0].spec = stripe;
   models[1].name = "1D screen per column";
@@ -105,6 +111,9 @@ int main(int argc, char** argv) {
   models[2].spec = stripe;
   models[2].spec.speckle = true;
   models[2].spec.speckle_model = sim::SpeckleModel::screen_2d;
+  models[3].name = "2D, exact grid";
+  models[3].spec = models[2].spec;
+  models[3].spec.speckle_exact_grid = true;
   for (int r = 0; r < repeats; ++r)
     for (Model& m : models) {
       const auto t0 = clk::now();

@@ -293,10 +293,13 @@ constexpr double kStripMaxSamples = static_cast<double>(std::size_t{1} << 21);
 
 // Samples per pixel along each axis for a line of sigma_geom under the cut-off (cycles/px): the
 // 2D grid's spacing (calc::speckle_spacing_2d, at most 1/4 px) rounded down to 1 / k px, so each
-// pixel holds k x k samples.
-int samples_per_px(double sigma_geom_px, double cutoff_per_px) {
+// pixel holds k x k samples. Unless exact: no finer than min(1/4 px, 1 / (2 f_c)) (DESIGN.md
+// "Speckle simulation": where the speckle is below a pixel the field is sampled at its own Nyquist
+// rate and each pixel's sum of |U|^2 carries the aliasing of the intensity's finest structure).
+int samples_per_px(double sigma_geom_px, double cutoff_per_px, bool exact) {
   if (!(cutoff_per_px > 0)) return 1;
-  const double d = calc::speckle_spacing_2d(sigma_geom_px, cutoff_per_px, 0.25);
+  double d = calc::speckle_spacing_2d(sigma_geom_px, cutoff_per_px, 0.25);
+  if (!exact) d = std::max(d, std::min(0.25, 0.5 / cutoff_per_px));
   return static_cast<int>(std::ceil(1 / d - 1e-9));
 }
 
@@ -311,7 +314,7 @@ std::vector<std::vector<std::size_t>> make_strips(const Obs& obs,
                                                   const std::vector<ColumnProfile>& prof,
                                                   const std::vector<RowWindow>& win,
                                                   const std::vector<CameraModel>& cameras,
-                                                  const std::vector<std::size_t>& order) {
+                                                  const std::vector<std::size_t>& order, bool exact) {
   std::vector<std::vector<std::size_t>> strips;
   std::vector<std::size_t> cur;
   int row_lo = 0, row_hi = 0, k = 1;
@@ -324,7 +327,7 @@ std::vector<std::vector<std::size_t>> make_strips(const Obs& obs,
       const Observation& b = obs[cur.back()];
       const int pitch = std::max(1, cameras[static_cast<std::size_t>(o.camera)].line_pitch_u_px);
       const int lo = std::min(row_lo, win[i].first), hi = std::max(row_hi, win[i].first + win[i].count - 1);
-      const int kk = std::max(k, samples_per_px(prof[i].sigma_geom_px, prof[i].cutoff_per_px));
+      const int kk = std::max(k, samples_per_px(prof[i].sigma_geom_px, prof[i].cutoff_per_px, exact));
       const int first_c = static_cast<int>(obs[cur.front()].uv.x());
       joins = b.frame == o.frame && b.camera == o.camera && c > static_cast<int>(b.uv.x()) &&
               c - static_cast<int>(b.uv.x()) <= pitch && std::abs(o.uv.y() - b.uv.y()) <= kStripMaxJumpPx &&
@@ -336,7 +339,7 @@ std::vector<std::vector<std::size_t>> make_strips(const Obs& obs,
       if (!cur.empty()) strips.push_back(std::move(cur));
       cur.clear();
       row_lo = win[i].first, row_hi = win[i].first + win[i].count - 1;
-      k = samples_per_px(prof[i].sigma_geom_px, prof[i].cutoff_per_px);
+      k = samples_per_px(prof[i].sigma_geom_px, prof[i].cutoff_per_px, exact);
     }
     cur.push_back(i);
   }
@@ -361,14 +364,14 @@ struct Screen2D {
 template <class Obs>
 void strip_gains(const Obs& obs, const std::vector<ColumnProfile>& prof,
                  const std::vector<RowWindow>& win, const std::vector<std::size_t>& strip, std::uint64_t key,
-                 Screen2D& s) {
+                 bool exact, Screen2D& s) {
   const std::size_t n = strip.size();
   s.gains.assign(n * kMaxWindow, 1.0);
   const double fc = prof[strip.front()].cutoff_per_px;
   if (!(fc > 0)) return;
   int k = 1, row_lo = std::numeric_limits<int>::max(), row_hi = std::numeric_limits<int>::min();
   for (std::size_t i : strip) {
-    k = std::max(k, samples_per_px(prof[i].sigma_geom_px, fc));
+    k = std::max(k, samples_per_px(prof[i].sigma_geom_px, fc, exact));
     row_lo = std::min(row_lo, win[i].first);
     row_hi = std::max(row_hi, win[i].first + win[i].count - 1);
   }
@@ -464,13 +467,13 @@ void render_2d(const ScanResult& ideal, const std::vector<CameraModel>& cameras,
     if (x.uv.x() != y.uv.x()) return x.uv.x() < y.uv.x();
     return a < b;
   });
-  const auto strips = make_strips(obs, prof, win, cameras, subset);
+  const auto strips = make_strips(obs, prof, win, cameras, subset, spec.speckle_exact_grid);
   tbb::enumerable_thread_specific<Screen2D> screens;
   auto run = [&](std::size_t a, std::size_t b) {
     Screen2D& s = screens.local();
     for (std::size_t t = a; t < b; ++t) {
       const auto& strip = strips[t];
-      strip_gains(obs, prof, win, strip, key, s);
+      strip_gains(obs, prof, win, strip, key, spec.speckle_exact_grid, s);
       for (std::size_t m = 0; m < strip.size(); ++m) {
         const std::size_t i = strip[m];
         const auto cnt = static_cast<std::size_t>(win[i].count);

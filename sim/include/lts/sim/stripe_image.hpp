@@ -57,6 +57,10 @@ struct StripeSpec {
   double peak_electrons = 0;          // > 0: the line's peak (e per pixel) everywhere, no light budget
   bool speckle = false;               // [stripe] speckle: each column's profile times a speckle pattern
   SpeckleModel speckle_model = SpeckleModel::screen_2d;
+  // The 2D screen's grid: false (the default) samples no finer than min(1/4 px, 1 / (2 f_c)), at
+  // most 4 x 4 per pixel while the speckle is at least half a pixel; true samples the intensity at
+  // its Nyquist rate 1 / (4 f_c) and the line at d <= sigma_geom (DESIGN.md "Speckle simulation").
+  bool speckle_exact_grid = false;
 };
 
 // The scene's stripe parameters from its catalogue devices (laser by [[laser]] laser = ID, each
