@@ -5,7 +5,7 @@
 // uniform on [0, 2 pi), independent per sample: a circular complex Gaussian field, fully developed
 // speckle of contrast 1; Goodman, "Speckle Phenomena in Optics", 2007, sec. 2.3), imaged through a
 // circular pupil at the coherent cut-off f_c = sin u / lambda (cycles per unit length, the pupil's
-// RADIUS seen from the point; Goodman, "Introduction to Fourier Optics", 3rd ed., 2005, eq. 6-39):
+// RADIUS seen from the point; Goodman, "Introduction to Fourier Optics", 3rd ed., 2005, sec. 6.2):
 // the 2D DFT of the field, zero outside f_x^2 + f_y^2 <= f_c^2, transformed back; the intensity is
 // |U|^2. Unit magnification: x, y in the caller's unit (object mm, or sensor pixels with the
 // image-side sin u'). The 2D DFT is Eigen's unsupported/Eigen/FFT (kissfft) over the rows, then
@@ -61,7 +61,7 @@ void speckle_line_illumination(const SpeckleGrid2D& g, double yc, double sigma, 
 
 // The coherence area of the circular pupil's speckle, A_c = integral |mu|^2 d^2r = 1 / (pi f_c^2)
 // (mu = 2 J1(2 pi f_c r) / (2 pi f_c r), the pupil's normalised impulse response; by Parseval the
-// inverse of the pupil's area in frequency; Goodman, Speckle Phenomena in Optics, sec. 5.6).
+// inverse of the pupil's area in frequency; Goodman, Speckle Phenomena in Optics, 2007, ch. 5).
 double speckle_coherence_area(double cutoff);
 
 // One imager holds the FFT's plans, buffers and the last grid's transfer function: reuse it (one
