@@ -523,7 +523,7 @@ void print_noise_note(const optimize::DesignReport& r, const optimize::DesignReq
   std::printf("; --sigma-z MM makes noise a requirement\n");
 }
 
-void print_table(const optimize::DesignReport& r, const catalog::Catalog& devices) {
+void print_table(const optimize::DesignReport& r, const catalog::Catalog& devices, const optimize::DesignRequest& q) {
   if (!r.ranked.empty()) {
     // Columns as wide as the longest ID they show.
     int wc = 6, wl = 4, wlaser = 5, waxis = 4;
@@ -566,6 +566,7 @@ void print_table(const optimize::DesignReport& r, const catalog::Catalog& device
                   price_text(c.price_eur).c_str(), unverified.empty() ? "-" : unverified.c_str());
     }
   }
+  print_noise_note(r, q);
   std::printf("time: %.1f s total; simulation %.1f s searching, %.1f s verifying; BVH %.2f s\n", r.seconds,
               r.search_seconds, r.verify_seconds, r.build_seconds);
   if (!r.dropped.empty() || !r.filtered.empty()) {
@@ -829,8 +830,7 @@ int run(int argc, char** argv) {
   if (bar) std::fprintf(stderr, "\r\033[K");
 
   print_header(o, q, r);
-  print_table(r, devices);
-  print_noise_note(r, q);
+  print_table(r, devices, q);
   nlohmann::json j = design_document(o, q, r, devices, lp);
   const std::string chosen_label = !r.ranked.empty() ? r.ranked.front().pair.label() : "";
   if (!o.pareto_path.empty()) {
