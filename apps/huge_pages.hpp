@@ -4,8 +4,9 @@
 // A scan allocates and first writes a few hundred MB (the mesh, the BVH's inputs, the points, the
 // metrics' arrays). On the virtual machines this project is built and run on, a 4 KB page fault
 // costs about 10 us, so lts-sim's blade scene spent about 0.4 s of its 0.85 s in the kernel
-// (docs/BENCHMARKS.md, "2026-12-12: simulator throughput against a bare Embree loop"). glibc's malloc backs its heap with 2 MB pages where the kernel
-// allows it (transparent huge pages in "madvise" mode) only when the tunable
+// (docs/BENCHMARKS.md, "2026-12-12: simulator throughput against a bare Embree loop"). glibc's
+// malloc backs its heap with 2 MB pages where the kernel allows it (transparent huge pages in
+// "madvise" mode) only when the tunable
 // glibc.malloc.hugetlb=1 is set at start-up (glibc 2.35 and later; older versions ignore it). So the
 // program runs itself again, once, with that tunable added to GLIBC_TUNABLES, keeping every other
 // tunable the user set. LTS_NO_HUGE_PAGES=1 in the environment turns this off; if the second start
