@@ -506,6 +506,17 @@ TEST_CASE("output set: a full disk leaves the previous whole set (or none) and n
   CHECK(staging_left(tiny / "out").empty());
 }
 
+// The refusal's peak resident memory: 215 MB in a plain build (2026-12-22: the scene, the 176 MB
+// trajectory, the BVH), far below the 92 GB a traced scan would take. Under AddressSanitizer the
+// same run reads 500 MB: its shadow memory and its quarantine, which keeps up to 256 MB of freed
+// blocks resident (ASan's default quarantine_size_mb; with ASAN_OPTIONS=quarantine_size_mb=0 it
+// reads 286 MB), so the bound there is 1 GB.
+#if defined(__SANITIZE_ADDRESS__)
+constexpr long kRefusalRssKb = 1000 * 1000;
+#else
+constexpr long kRefusalRssKb = 500 * 1000;
+#endif
+
 TEST_CASE("memory: a 1e6-frame scene is refused before tracing, with the estimate, in < 500 MB") {
   TempDir dir;
   // 80 mm at a trigger of 0.08 um: 1000001 frames of 1280 columns (paper eq. 6 frame spacing).
@@ -520,7 +531,7 @@ TEST_CASE("memory: a 1e6-frame scene is refused before tracing, with the estimat
   // 1000001 x 1280 x 72 B (Observation 56 B + two spacings 8 B each) = 92.2 GB
   CHECK(r.err.find("1000001 frames x 1 camera x 1280 columns x 72 B per point (92.2 GB)") != std::string::npos);
   CHECK(r.err.find("fewer frames") != std::string::npos);
-  CHECK(r.max_rss_kb < 500 * 1000);
+  CHECK(r.max_rss_kb < kRefusalRssKb);
   MESSAGE("refused in ", r.seconds, " s, max RSS ", r.max_rss_kb / 1000, " MB");
   CHECK(!fs::exists(dir.path / "out"));
 }
