@@ -104,7 +104,7 @@ struct Job {
     // The stripe's noise beside ps_z; --sigma-z drops a design whose binding sigma exceeds it.
     c.stripe = stripe_figures(c.pair, c.design, devices.laser, c.verified ? c.verified->ps_z_mm : c.estimate.ps_z_mm, q,
                               part());
-    if (c.feasible && q.sigma_z_mm && c.stripe.sigma_z_mm > *q.sigma_z_mm * (1 + sim::kRequirementTolerance)) {
+    if (c.feasible && q.sigma_z_mm && !sim::within_max(c.stripe.sigma_z_mm, *q.sigma_z_mm)) {
       c.feasible = false;
       c.violation = fmt::format("sigma_z {:.4g} mm ({}) above --sigma-z {:.4g} mm", c.stripe.sigma_z_mm,
                                 calc::to_string(c.stripe.speckle_sigma_z_mm.value_or(0) >= c.stripe.peak_sigma_z_mm.value_or(0)
@@ -400,7 +400,7 @@ DesignReport run_design(const sim::Mesh& part_cad, const catalog::Catalog& devic
 }
 
 bool noise_above_pz(const Candidate& c, const DesignRequest& q) {
-  return c.stripe.sigma_z_mm > q.pz_mm * (1 + sim::kRequirementTolerance);
+  return !sim::within_max(c.stripe.sigma_z_mm, q.pz_mm);
 }
 
 bool ranks_before(const Candidate& a, const Candidate& b, const DesignRequest& q) {

@@ -103,7 +103,6 @@ class PointSigma {
   const std::vector<CameraModel>& cameras_;
   const PhysicsNoiseSpec& ph_;
   const std::vector<Eigen::Vector3d>& normals_;
-  calc::PeakDetector detector_;
   Eigen::Vector3d laser_origin_rig_;
   Eigen::Vector3d e_;  // the sheet's thickness direction (the laser plane's normal)
   std::vector<PerCamera> pcs_;

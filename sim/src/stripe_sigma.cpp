@@ -121,7 +121,7 @@ detail::PointSigma::PointSigma(const std::vector<CameraModel>& cameras, const La
   if (ph.cameras.size() != cameras.size())
     throw std::invalid_argument(fmt::format("stripe_sigma: the physics noise has {} cameras' parameters for {} cameras",
                                             ph.cameras.size(), cameras.size()));
-  detector_ = calc::parse_peak_detector(ph.peak);
+  const calc::PeakDetector detector = calc::parse_peak_detector(ph.peak);
   laser_origin_rig_ = laser.origin_rig;
   e_ = laser.plane_normal();
   (void)calc::speckle_sigma_lateral_mm(ph.wavelength_used_nm, 0.5, ph.speckle_contrast);  // checks lambda and C
@@ -132,7 +132,7 @@ detail::PointSigma::PointSigma(const std::vector<CameraModel>& cameras, const La
     // sigma_z = C lambda / (2 pi sin u_obs sin theta) with sin u_obs = (f / N) / (2 dist)
     // (Dorsch et al. 1994; calc::speckle_sigma_z_mm, calc::speckle_sin_u_obs)
     pcs_.push_back({cameras[c].centre_rig(), ph.speckle_contrast * ph.wavelength_used_nm * 1e-6 / (M_PI * pupil),
-                    0.25 * pupil * pupil, calc::PeakSigmaCurve(detector_, pc.snr),  // checks the snr
+                    0.25 * pupil * pupil, calc::PeakSigmaCurve(detector, pc.snr),  // checks the snr
                     !cameras[c].K.distortion.is_zero()});
   }
   width_table_ = !ph.line_width_vs_distance.empty();
