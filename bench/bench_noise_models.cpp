@@ -27,6 +27,7 @@
 //        [--peak cog|gauss|zero] [--no-rendered] [--sigma-only]
 // --sigma-only: the plain scan and the scan with the physics sigma alone (the goal metric), then
 // the separate pass and the oracle.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -255,6 +256,12 @@ int main(int argc, char** argv) {
   }
   fmt::print("  per round, median: wall {:.4f} s = {:.1f} %, CPU {:.4f} s = {:.1f} % of the plain scan\n",
              bench::median(dt), 100 * bench::median(dt) / plain, bench::median(dc), 100 * bench::median(dc) / plain_cpu);
+  // The fastest round of each (a busy machine only ever adds to a round's time, so on a loaded
+  // machine the minimum is the steadiest estimate of the work itself).
+  const double min_plain = *std::min_element(models[0].cpu.begin(), models[0].cpu.end());
+  const double min_sg = *std::min_element(models[1].cpu.begin(), models[1].cpu.end());
+  fmt::print("  fastest round of each: CPU {:.4f} s with the sigma, {:.4f} s plain: {:.4f} s = {:.1f} % of the plain scan\n",
+             min_sg, min_plain, min_sg - min_plain, 100 * (min_sg - min_plain) / min_plain);
   if (!sigma_only) {
     const double t_an = bench::median(models[3].seconds), t_ph = bench::median(models[4].seconds);
     const double c_an = bench::median(models[3].cpu), c_ph = bench::median(models[4].cpu);

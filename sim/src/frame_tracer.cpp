@@ -527,15 +527,18 @@ void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, Fram
     if (std::isfinite(dz_dv))
       t.pz.push_back(std::abs(dz_dv) * (cam.v_step_px > 0 ? cam.v_step_px : 1.0) * cam.line_pitch_v_px);
   }
-  // The physics sigma of the profile's points, in a loop of its own: each point's chain of
-  // divisions and square roots is independent of the next one's, so the processor overlaps them
-  // (interleaved with the triangulation above, one point's waited for the next).
+  // The physics sigma of the profile's points, in two loops of their own: the points' geometry,
+  // then each point's division, table lookup and square root, which in a loop this short overlap
+  // from point to point (in one loop with the geometry, or interleaved with the triangulation
+  // above, one point's wait for them held up the next).
   if (sigma_) {
     const std::size_t n = t.obs.size();
+    s.terms.resize(n - first);
+    for (std::size_t i = first; i < n; ++i)
+      s.terms[i - first] = sigma_->terms(v.c, s.rig[i - first], s.dz_dv[i - first], f.R_rt, t.obs[i].triangle);
     t.sv.resize(n);
     t.sz.resize(n);
-    for (std::size_t i = first; i < n; ++i)
-      sigma_->at(v.c, s.rig[i - first], s.dz_dv[i - first], f.R_rt, t.obs[i].triangle, t.sv[i], t.sz[i]);
+    for (std::size_t i = first; i < n; ++i) sigma_->finish(v.c, s.terms[i - first], t.sv[i], t.sz[i]);
   }
   // ps_x: spacing of neighbouring columns (of the channel, for a colour camera) in this profile.
   const double du = cam.line_pitch_u_px;

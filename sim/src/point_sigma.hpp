@@ -30,6 +30,16 @@ class PointSigma {
   PointSigma(const std::vector<CameraModel>& cameras, const LaserModel& laser, const NoiseSpec& noise,
              const std::vector<Eigen::Vector3d>& normals);
 
+  // A point's sigma in two steps, so that a caller with many points can run the first over all of
+  // them and then the second, whose division, table lookup and square root then overlap from
+  // point to point (the first step has none of them on its common path). Terms: each part of the
+  // sigma as a quotient, num / den; g = 0 where the point has no sigma.
+  struct Terms {
+    double g = 0;  // |dZ/dv|, mm per px
+    double speckle_num = 0, speckle_den = 1;  // the speckle's sigma_v^2 = speckle_num / speckle_den
+    double width_num = 0, width_den = 1;      // the line's width on the sensor, px
+  };
+
   // The sigma of v (px) and of the height (mm) of a point of camera ci: p its point (rig frame)
   // and dz_dv its height per pixel of v, both from the scan's triangulation of the ideal (u, v);
   // R_rig_from_table the frame's rotation, triangle the hit part triangle. (0, 0) where dz_dv is
@@ -38,50 +48,78 @@ class PointSigma {
   [[gnu::always_inline]] void at(std::size_t ci, const Eigen::Vector3d& p, double dz_dv,
                                  const Eigen::Matrix3d& R_rig_from_table, int triangle, float& sigma_v_px,
                                  float& sigma_z_mm) const {
-    sigma_v_px = sigma_z_mm = 0.0f;
-    if (!std::isfinite(dz_dv) || dz_dv == 0) return;
+    finish(ci, terms(ci, p, dz_dv, R_rig_from_table, triangle), sigma_v_px, sigma_z_mm);
+  }
+
+  // at's first step: the point's geometry (the same arguments and the same throw).
+  [[gnu::always_inline]] Terms terms(std::size_t ci, const Eigen::Vector3d& p, double dz_dv,
+                                     const Eigen::Matrix3d& R_rig_from_table, int triangle) const {
+    Terms t;
+    if (!std::isfinite(dz_dv) || dz_dv == 0) return t;
     const CameraModel& cam = cameras_[ci];
     const PerCamera& k = pcs_[ci];
     const double g = std::abs(dz_dv);
+    // Each term below is a quotient num / den; finish divides both by one division (a point
+    // costs one division and one square root; DESIGN.md "How a point is computed").
     // Speckle: a = p to the laser, b = p to the camera centre (dist = |b|), theta between them:
-    // |a x b| = |a| |b| sin(theta), so dist / sin(theta) = |b|^2 sqrt(|a|^2 / |a x b|^2).
+    // |a x b| = |a| |b| sin(theta), so dist / sin(theta) = |b|^2 sqrt(|a|^2 / |a x b|^2), and
+    // the speckle's sigma_v^2 = (speckle_k dist / sin(theta) / g)^2 = (speckle_k |b|^2)^2 |a|^2 / (|a x b|^2 g^2).
     const Eigen::Vector3d a = laser_origin_rig_ - p;
     const Eigen::Vector3d b = k.centre_rig - p;
     const double a2 = a.squaredNorm(), b2 = b.squaredNorm();
     const double s2 = a.cross(b).squaredNorm();
-    double sz_speckle = 0;
     if (s2 > kSin2Min * a2 * b2) {
       if (!(b2 > k.dist_min2_mm2)) throw_too_near(ci, b2);  // sin u_obs >= 1: throws, naming the input
-      sz_speckle = k.speckle_k * b2 * std::sqrt(a2 / s2);
+      const double kb = k.speckle_k * b2;
+      t.speckle_num = kb * kb * a2;
+      t.speckle_den = s2 * (g * g);
     }
     // The line's width on the sensor: the sheet (thickness w along the plane normal e) cuts the
     // surface (unit normal n, towards the laser) in a strip across the line, direction
     // t = n x (n x e) / |n x e| = (n (n.e) - e) / |n x e|, w / |t.e| = w / |n x e| long; its
-    // two ends p +- h, h = t w / (2 |n x e|) = (n (n.e) - e) w / (2 |n x e|^2), projected by the
-    // camera give the width along v.
+    // two ends p +- h, h = d w / (2 c2), d = n (n.e) - e, c2 = |n x e|^2, projected by the camera
+    // give the width along v.
     const double w = width_table_ ? width_at(std::sqrt(a2)) : w0_;
     Eigen::Vector3d nrm = R_rig_from_table * normals_[static_cast<std::size_t>(triangle)];
     if (nrm.dot(a) < 0) nrm = -nrm;
-    double w_px = calc::kMinLineWidthPx;
+    t.width_num = calc::kMinLineWidthPx;
     const double c2 = nrm.cross(e_).squaredNorm();
     if (c2 > 1e-12) {  // |n x e| > 1e-6: the sheet not tangent to the surface
-      const Eigen::Vector3d half = (nrm * nrm.dot(e_) - e_) * (0.5 * w / c2);
+      const Eigen::Vector3d d = nrm * nrm.dot(e_) - e_;
       if (!k.distorted) {
-        // v = fy Y / Z + cy at X_cam = P +- H: v+ - v- = 2 fy (H_y P_z - P_y H_z) / (P_z^2 - H_z^2), in front
-        // of the camera when P_z +- H_z > 0 (calc::Intrinsics::image_from_camera, paper eqs. 1-2).
-        const Eigen::Vector3d P = cam.T_cam_from_rig * p, H = cam.T_cam_from_rig.linear() * half;
-        const double za = P.z() + H.z(), zb = P.z() - H.z();
-        if (za > 0 && zb > 0)
-          w_px = std::max(calc::kMinLineWidthPx, std::abs(2 * cam.K.fy_px * (H.y() * P.z() - P.y() * H.z()) / (za * zb)));
+        // v = fy Y / Z + cy at X_cam = P +- H, H = D s, D = R_cam_from_rig d, s = w / (2 c2):
+        // v+ - v- = 2 fy s (D_y P_z - P_y D_z) / (P_z^2 - s^2 D_z^2) = fy w c2 (D_y P_z - P_y D_z) /
+        // (c2^2 P_z^2 - w^2 D_z^2 / 4), both ends in front of the camera when P_z > s |D_z|, i.e.
+        // P_z > 0 and that denominator > 0 (calc::Intrinsics::image_from_camera, paper eqs. 1-2).
+        const Eigen::Vector3d P = cam.T_cam_from_rig * p, D = cam.T_cam_from_rig.linear() * d;
+        const double den = (c2 * P.z()) * (c2 * P.z()) - 0.25 * (w * D.z()) * (w * D.z());
+        if (P.z() > 0 && den > 0) {
+          t.width_num = std::abs(cam.K.fy_px * w * c2 * (D.y() * P.z() - P.y() * D.z()));
+          t.width_den = den;
+        }
       } else {
-        w_px = distorted_width_px(cam, p, half);
+        t.width_num = distorted_width_px(cam, p, d * (0.5 * w / c2));
       }
     }
-    const double sv_peak = k.peak(w_px);
-    const double sv_speckle = sz_speckle / g;
-    const double sv = std::sqrt(sv_peak * sv_peak + sv_speckle * sv_speckle);
+    t.g = g;
+    return t;
+  }
+
+  // at's second step: the sigma from the point's terms.
+  [[gnu::always_inline]] void finish(std::size_t ci, const Terms& t, float& sigma_v_px, float& sigma_z_mm) const {
+    if (t.g == 0) {
+      sigma_v_px = sigma_z_mm = 0.0f;
+      return;
+    }
+    // num_s / den_s and num_w / den_w by the one reciprocal of den_s den_w (both are products of
+    // a few millimetre-scale squares: far from a double's overflow and underflow).
+    const double inv = 1 / (t.speckle_den * t.width_den);
+    const double w_px = std::max(calc::kMinLineWidthPx, t.width_num * t.speckle_den * inv);
+    const double sv_peak = pcs_[ci].peak(w_px);
+    const double sv2_speckle = t.speckle_num * t.width_den * inv;
+    const double sv = std::sqrt(sv_peak * sv_peak + sv2_speckle);
     sigma_v_px = static_cast<float>(sv);
-    sigma_z_mm = static_cast<float>(sv * g);
+    sigma_z_mm = static_cast<float>(sv * t.g);
   }
 
  private:
