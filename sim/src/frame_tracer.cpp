@@ -533,9 +533,10 @@ void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, Fram
   // above, one point's wait for them held up the next).
   if (sigma_) {
     const std::size_t n = t.obs.size();
+    const Eigen::Matrix3d R_ct = sigma_->R_cam_from_table(v.c, f.R_rt);
     s.terms.resize(n - first);
     for (std::size_t i = first; i < n; ++i)
-      s.terms[i - first] = sigma_->terms(v.c, s.rig[i - first], s.dz_dv[i - first], f.R_rt, t.obs[i].triangle);
+      s.terms[i - first] = sigma_->terms(v.c, s.rig[i - first], s.dz_dv[i - first], R_ct, t.obs[i].triangle);
     t.sv.resize(n);
     t.sz.resize(n);
     for (std::size_t i = first; i < n; ++i) sigma_->finish(v.c, s.terms[i - first], t.sv[i], t.sz[i]);

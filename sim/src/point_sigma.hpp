@@ -48,12 +48,18 @@ class PointSigma {
   [[gnu::always_inline]] void at(std::size_t ci, const Eigen::Vector3d& p, double dz_dv,
                                  const Eigen::Matrix3d& R_rig_from_table, int triangle, float& sigma_v_px,
                                  float& sigma_z_mm) const {
-    finish(ci, terms(ci, p, dz_dv, R_rig_from_table, triangle), sigma_v_px, sigma_z_mm);
+    finish(ci, terms(ci, p, dz_dv, R_cam_from_table(ci, R_rig_from_table), triangle), sigma_v_px, sigma_z_mm);
   }
 
-  // at's first step: the point's geometry (the same arguments and the same throw).
+  // The rotation terms takes: camera ci's from the table's, for a frame's R_rig_from_table.
+  Eigen::Matrix3d R_cam_from_table(std::size_t ci, const Eigen::Matrix3d& R_rig_from_table) const {
+    return cameras_[ci].T_cam_from_rig.linear() * R_rig_from_table;
+  }
+
+  // at's first step: the point's geometry, in camera ci's frame (the same arguments but the
+  // frame's rotation as R_cam_from_table above, and the same throw).
   [[gnu::always_inline]] Terms terms(std::size_t ci, const Eigen::Vector3d& p, double dz_dv,
-                                     const Eigen::Matrix3d& R_rig_from_table, int triangle) const {
+                                     const Eigen::Matrix3d& R_cam_from_table, int triangle) const {
     Terms t;
     if (!std::isfinite(dz_dv) || dz_dv == 0) return t;
     const CameraModel& cam = cameras_[ci];
@@ -61,13 +67,14 @@ class PointSigma {
     const double g = std::abs(dz_dv);
     // Each term below is a quotient num / den; finish divides both by one division (a point
     // costs one division and one square root; DESIGN.md "How a point is computed").
-    // Speckle: a = p to the laser, b = p to the camera centre (dist = |b|), theta between them:
-    // |a x b| = |a| |b| sin(theta), so dist / sin(theta) = |b|^2 sqrt(|a|^2 / |a x b|^2), and
-    // the speckle's sigma_v^2 = (speckle_k dist / sin(theta) / g)^2 = (speckle_k |b|^2)^2 |a|^2 / (|a x b|^2 g^2).
-    const Eigen::Vector3d a = laser_origin_rig_ - p;
-    const Eigen::Vector3d b = k.centre_rig - p;
-    const double a2 = a.squaredNorm(), b2 = b.squaredNorm();
-    const double s2 = a.cross(b).squaredNorm();
+    // The point in the camera frame, whose origin is the camera centre.
+    const Eigen::Vector3d P = cam.T_cam_from_rig * p;
+    // Speckle: a = P to the laser, b = P to the camera centre = -P (dist = |P|), theta between
+    // them: |a x b| = |a| |b| sin(theta), so dist / sin(theta) = |P|^2 sqrt(|a|^2 / |a x P|^2), and
+    // the speckle's sigma_v^2 = (speckle_k dist / sin(theta) / g)^2 = (speckle_k |P|^2)^2 |a|^2 / (|a x P|^2 g^2).
+    const Eigen::Vector3d a = k.laser_origin_cam - P;
+    const double a2 = a.squaredNorm(), b2 = P.squaredNorm();
+    const double s2 = a.cross(P).squaredNorm();
     if (s2 > kSin2Min * a2 * b2) {
       if (!(b2 > k.dist_min2_mm2)) throw_too_near(ci, b2);  // sin u_obs >= 1: throws, naming the input
       const double kb = k.speckle_k * b2;
@@ -75,30 +82,29 @@ class PointSigma {
       t.speckle_den = s2 * (g * g);
     }
     // The line's width on the sensor: the sheet (thickness w along the plane normal e) cuts the
-    // surface (unit normal n, towards the laser) in a strip across the line, direction
-    // t = n x (n x e) / |n x e| = (n (n.e) - e) / |n x e|, w / |t.e| = w / |n x e| long; its
-    // two ends p +- h, h = d w / (2 c2), d = n (n.e) - e, c2 = |n x e|^2, projected by the camera
-    // give the width along v.
+    // surface (unit normal n) in a strip across the line, direction n x (n x e) / |n x e| =
+    // (n (n.e) - e) / |n x e|, w / |n x e| long; its two ends P +- H, H = d w / (2 c2),
+    // d = n (n.e) - e, c2 = |n x e|^2 (both unchanged by n -> -n: no side of the surface to
+    // choose), projected by the camera give the width along v.
     const double w = width_table_ ? width_at(std::sqrt(a2)) : w0_;
-    Eigen::Vector3d nrm = R_rig_from_table * normals_[static_cast<std::size_t>(triangle)];
-    if (nrm.dot(a) < 0) nrm = -nrm;
+    const Eigen::Vector3d n = R_cam_from_table * normals_[static_cast<std::size_t>(triangle)];
     t.width_num = calc::kMinLineWidthPx;
-    const double c2 = nrm.cross(e_).squaredNorm();
+    const double ne = n.dot(k.e_cam);
+    const double c2 = n.cross(k.e_cam).squaredNorm();
     if (c2 > 1e-12) {  // |n x e| > 1e-6: the sheet not tangent to the surface
-      const Eigen::Vector3d d = nrm * nrm.dot(e_) - e_;
-      if (!k.distorted) {
-        // v = fy Y / Z + cy at X_cam = P +- H, H = D s, D = R_cam_from_rig d, s = w / (2 c2):
-        // v+ - v- = 2 fy s (D_y P_z - P_y D_z) / (P_z^2 - s^2 D_z^2) = fy w c2 (D_y P_z - P_y D_z) /
-        // (c2^2 P_z^2 - w^2 D_z^2 / 4), both ends in front of the camera when P_z > s |D_z|, i.e.
+      const Eigen::Vector3d d = n * ne - k.e_cam;
+      if (!k.projected) {
+        // v = fy Y / Z + cy at P +- H, H = d s, s = w / (2 c2):
+        // v+ - v- = 2 fy s (d_y P_z - P_y d_z) / (P_z^2 - s^2 d_z^2) = fy w c2 (d_y P_z - P_y d_z) /
+        // (c2^2 P_z^2 - w^2 d_z^2 / 4), both ends in front of the camera when P_z > s |d_z|, i.e.
         // P_z > 0 and that denominator > 0 (calc::Intrinsics::image_from_camera, paper eqs. 1-2).
-        const Eigen::Vector3d P = cam.T_cam_from_rig * p, D = cam.T_cam_from_rig.linear() * d;
-        const double den = (c2 * P.z()) * (c2 * P.z()) - 0.25 * (w * D.z()) * (w * D.z());
+        const double den = (c2 * P.z()) * (c2 * P.z()) - 0.25 * (w * d.z()) * (w * d.z());
         if (P.z() > 0 && den > 0) {
-          t.width_num = std::abs(cam.K.fy_px * w * c2 * (D.y() * P.z() - P.y() * D.z()));
+          t.width_num = std::abs(cam.K.fy_px * w * c2 * (d.y() * P.z() - P.y() * d.z()));
           t.width_den = den;
         }
       } else {
-        t.width_num = distorted_width_px(cam, p, d * (0.5 * w / c2));
+        t.width_num = projected_width_px(cam, P, d * (0.5 * w / c2));
       }
     }
     t.g = g;
@@ -124,11 +130,12 @@ class PointSigma {
 
  private:
   struct PerCamera {
-    Eigen::Vector3d centre_rig;
+    Eigen::Vector3d laser_origin_cam;  // the laser's origin in the camera frame
+    Eigen::Vector3d e_cam;             // the laser plane's normal in the camera frame
     double speckle_k;       // C lambda / (pi f / N), mm: sigma_z,speckle = speckle_k dist / sin(theta)
     double dist_min2_mm2;   // (f / N / 2)^2: a point this close to the pupil has sin u_obs >= 1
     calc::PeakSigmaCurve peak;  // the peak detector's sigma_v over the width, at the camera's snr
-    bool distorted;
+    bool projected;  // lens distortion or a tilted sensor: the width through the projection
   };
   // sin(1e-9)^2: the triangulation angle theta within 1e-9 rad of 0 or pi has no speckle term
   static constexpr double kSin2Min = 1e-18;
@@ -136,13 +143,12 @@ class PointSigma {
   // The rarer branches, out of line (stripe_sigma.cpp).
   [[noreturn]] void throw_too_near(std::size_t ci, double b2) const;
   double width_at(double dist_mm) const;  // the width table at the distance from the laser
-  static double distorted_width_px(const CameraModel& cam, const Eigen::Vector3d& p, const Eigen::Vector3d& half);
+  // |v(P + half) - v(P - half)| through the camera's projection, camera frame
+  static double projected_width_px(const CameraModel& cam, const Eigen::Vector3d& P, const Eigen::Vector3d& half);
 
   const std::vector<CameraModel>& cameras_;
   const PhysicsNoiseSpec& ph_;
   const std::vector<Eigen::Vector3d>& normals_;
-  Eigen::Vector3d laser_origin_rig_;
-  Eigen::Vector3d e_;  // the sheet's thickness direction (the laser plane's normal)
   std::vector<PerCamera> pcs_;
   bool width_table_ = false;
   double w0_ = 0;

@@ -122,8 +122,7 @@ detail::PointSigma::PointSigma(const std::vector<CameraModel>& cameras, const La
     throw std::invalid_argument(fmt::format("stripe_sigma: the physics noise has {} cameras' parameters for {} cameras",
                                             ph.cameras.size(), cameras.size()));
   const calc::PeakDetector detector = calc::parse_peak_detector(ph.peak);
-  laser_origin_rig_ = laser.origin_rig;
-  e_ = laser.plane_normal();
+  const Eigen::Vector3d e_rig = laser.plane_normal();  // the sheet's thickness direction
   (void)calc::speckle_sigma_lateral_mm(ph.wavelength_used_nm, 0.5, ph.speckle_contrast);  // checks lambda and C
   for (std::size_t c = 0; c < cameras.size(); ++c) {
     const PhysicsNoiseSpec::PerCamera& pc = ph.cameras[c];
@@ -131,9 +130,10 @@ detail::PointSigma::PointSigma(const std::vector<CameraModel>& cameras, const La
     const double pupil = pc.f_mm / pc.f_number;
     // sigma_z = C lambda / (2 pi sin u_obs sin theta) with sin u_obs = (f / N) / (2 dist)
     // (Dorsch et al. 1994; calc::speckle_sigma_z_mm, calc::speckle_sin_u_obs)
-    pcs_.push_back({cameras[c].centre_rig(), ph.speckle_contrast * ph.wavelength_used_nm * 1e-6 / (M_PI * pupil),
+    const CameraModel& cam = cameras[c];
+    pcs_.push_back({cam.T_cam_from_rig * laser.origin_rig, cam.T_cam_from_rig.linear() * e_rig, ph.speckle_contrast * ph.wavelength_used_nm * 1e-6 / (M_PI * pupil),
                     0.25 * pupil * pupil, calc::PeakSigmaCurve(detector, pc.snr),  // checks the snr
-                    !cameras[c].K.distortion.is_zero()});
+                    !cam.K.distortion.is_zero() || cam.K.tilt.on});
   }
   width_table_ = !ph.line_width_vs_distance.empty();
   w0_ = calc::line_width_at_mm(ph.line_width_used_mm, ph.line_width_vs_distance, 0.0);  // checks
@@ -149,10 +149,10 @@ double detail::PointSigma::width_at(double dist_mm) const {
   return calc::line_width_at_mm(ph_.line_width_used_mm, ph_.line_width_vs_distance, dist_mm);
 }
 
-double detail::PointSigma::distorted_width_px(const CameraModel& cam, const Eigen::Vector3d& p,
+double detail::PointSigma::projected_width_px(const CameraModel& cam, const Eigen::Vector3d& P,
                                               const Eigen::Vector3d& half) {
-  const auto va = cam.K.image_from_camera(cam.T_cam_from_rig * (p + half));
-  const auto vb = cam.K.image_from_camera(cam.T_cam_from_rig * (p - half));
+  const auto va = cam.K.image_from_camera(P + half);
+  const auto vb = cam.K.image_from_camera(P - half);
   return va && vb ? std::max(calc::kMinLineWidthPx, std::abs(va->y() - vb->y())) : calc::kMinLineWidthPx;
 }
 

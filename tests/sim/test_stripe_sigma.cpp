@@ -237,6 +237,14 @@ TEST_CASE("physics noise: the per-point sigma equals the plain per-point closed 
     CHECK(check_against_reference(scene, physics_noise(scene, "zero", 0.05, 30), 2) > 1000);
     CHECK(check_against_reference(scene, physics_noise(scene, "gauss", 0.4, 30), 2) > 1000);
   }
+  SUBCASE("a tilted sensor (Scheimpflug): the width through the tilt's projection") {
+    // The plate's camera with its sensor tilted 20 degrees: v is no longer fy Y / Z + cy, so the
+    // width takes the projection (calc::Intrinsics::image_from_camera) as with distortion.
+    const sim::Scene scene =
+        test::scene_from(test::plate_scene(150, 30, "scheimpflug_deg = 20\n", kPhysics + "snr = 50\n"));
+    REQUIRE(scene.cameras.size() == 1);
+    CHECK(check_against_reference(scene, physics_noise(scene, "gauss", 0.2, 50), 2) > 1000);
+  }
   SUBCASE("two cameras (the blade, both sides)") {
     const sim::Scene scene =
         sim::read_scene(std::string(LTS_SOURCE_DIR) + "/examples/blade_dual.toml", catalog::Catalog::builtin());
