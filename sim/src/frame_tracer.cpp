@@ -527,19 +527,25 @@ void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, Fram
     if (std::isfinite(dz_dv))
       t.pz.push_back(std::abs(dz_dv) * (cam.v_step_px > 0 ? cam.v_step_px : 1.0) * cam.line_pitch_v_px);
   }
-  // The physics sigma of the profile's points, in two loops of their own: the points' geometry,
-  // then each point's division, table lookup and square root, which in a loop this short overlap
-  // from point to point (in one loop with the geometry, or interleaved with the triangulation
-  // above, one point's wait for them held up the next).
+  // The physics sigma of the profile's points, two at a time, in two loops of their own: the
+  // points' geometry, then their divisions, table lookups and square roots, which in a loop this
+  // short overlap from pair to pair (in one loop with the geometry, or interleaved with the
+  // triangulation above, one point's wait for them held up the next).
   if (sigma_) {
-    const std::size_t n = t.obs.size();
+    const std::size_t n = t.obs.size(), m = n - first, pairs = (m + 1) / 2;
     const Eigen::Matrix3d R_ct = sigma_->R_cam_from_table(v.c, f.R_rt);
-    s.terms.resize(n - first);
-    for (std::size_t i = first; i < n; ++i)
-      s.terms[i - first] = sigma_->terms(v.c, s.rig[i - first], s.dz_dv[i - first], R_ct, t.obs[i].triangle);
+    s.terms.resize(pairs);
+    for (std::size_t j = 0; j < pairs; ++j) {
+      const std::size_t i0 = 2 * j, i1 = std::min(i0 + 1, m - 1);  // an odd last point twice
+      s.terms[j] = sigma_->terms(v.c, R_ct, s.rig[i0], s.dz_dv[i0], t.obs[first + i0].triangle, s.rig[i1],
+                                 s.dz_dv[i1], t.obs[first + i1].triangle);
+    }
     t.sv.resize(n);
     t.sz.resize(n);
-    for (std::size_t i = first; i < n; ++i) sigma_->finish(v.c, s.terms[i - first], t.sv[i], t.sz[i]);
+    for (std::size_t j = 0; j < pairs; ++j) {
+      const std::size_t i0 = first + 2 * j;
+      sigma_->finish(v.c, s.terms[j], n - i0 >= 2 ? 2 : 1, &t.sv[i0], &t.sz[i0]);
+    }
   }
   // ps_x: spacing of neighbouring columns (of the channel, for a colour camera) in this profile.
   const double du = cam.line_pitch_u_px;

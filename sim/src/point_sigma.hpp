@@ -5,7 +5,7 @@
 // per Simulator::stripe_sigma call holds what does not change from point to point (the per-camera
 // constants, the calc functions' argument checks done once); `at` is the per-point part, called
 // where the point is born (the frame tracer, frame_tracer.cpp) or by the separate pass over a
-// scan's observations (Simulator::stripe_sigma, stripe_sigma.cpp). Both give it the same point
+// scan's observations (Simulator::stripe_sigma, stripe_sigma.cpp), two points at a time. Both give it the same point
 // and height per pixel (the scan's triangulation of the ideal (u, v), bit for bit), so both store
 // the same floats.
 #include <cmath>
@@ -30,14 +30,18 @@ class PointSigma {
   PointSigma(const std::vector<CameraModel>& cameras, const LaserModel& laser, const NoiseSpec& noise,
              const std::vector<Eigen::Vector3d>& normals);
 
-  // A point's sigma in two steps, so that a caller with many points can run the first over all of
-  // them and then the second, whose division, table lookup and square root then overlap from
-  // point to point (the first step has none of them on its common path). Terms: each part of the
-  // sigma as a quotient, num / den; g = 0 where the point has no sigma.
+  // Points' sigmas in two steps, two points at a time (lanes 0 and 1 of Eigen::Array2d, which
+  // Eigen computes as one SSE2 / NEON packet of two doubles: the same IEEE operations in the same
+  // order for both lanes, so a point's value does not depend on its partner; a single point is
+  // passed as both). A caller with many points runs the first step over all of them, then the
+  // second, whose division, table lookups and square root then overlap from pair to pair (the
+  // first step has none on its common path). Terms: each part of the sigma as a quotient,
+  // num / den, per lane; g = 0 where the point has no sigma.
+  using Lanes = Eigen::Array2d;
   struct Terms {
-    double g = 0;  // |dZ/dv|, mm per px
-    double speckle_num = 0, speckle_den = 1;  // the speckle's sigma_v^2 = speckle_num / speckle_den
-    double width_num = 0, width_den = 1;      // the line's width on the sensor, px
+    Lanes g = Lanes::Zero();  // |dZ/dv|, mm per px
+    Lanes speckle_num = Lanes::Zero(), speckle_den = Lanes::Ones();  // the speckle's sigma_v^2 = num / den
+    Lanes width_num = Lanes::Zero(), width_den = Lanes::Ones();      // the line's width on the sensor, px
   };
 
   // The sigma of v (px) and of the height (mm) of a point of camera ci: p its point (rig frame)
@@ -45,10 +49,10 @@ class PointSigma {
   // R_rig_from_table the frame's rotation, triangle the hit part triangle. (0, 0) where dz_dv is
   // not finite or 0 (the point's v moves no height). Throws std::invalid_argument, naming the
   // input, where the point is so near the camera's pupil that sin u_obs >= 1.
-  [[gnu::always_inline]] void at(std::size_t ci, const Eigen::Vector3d& p, double dz_dv,
-                                 const Eigen::Matrix3d& R_rig_from_table, int triangle, float& sigma_v_px,
-                                 float& sigma_z_mm) const {
-    finish(ci, terms(ci, p, dz_dv, R_cam_from_table(ci, R_rig_from_table), triangle), sigma_v_px, sigma_z_mm);
+  void at(std::size_t ci, const Eigen::Vector3d& p, double dz_dv, const Eigen::Matrix3d& R_rig_from_table,
+          int triangle, float& sigma_v_px, float& sigma_z_mm) const {
+    const Eigen::Matrix3d R = R_cam_from_table(ci, R_rig_from_table);
+    finish(ci, terms(ci, R, p, dz_dv, triangle, p, dz_dv, triangle), 1, &sigma_v_px, &sigma_z_mm);
   }
 
   // The rotation terms takes: camera ci's from the table's, for a frame's R_rig_from_table.
@@ -56,76 +60,93 @@ class PointSigma {
     return cameras_[ci].T_cam_from_rig.linear() * R_rig_from_table;
   }
 
-  // at's first step: the point's geometry, in camera ci's frame (the same arguments but the
-  // frame's rotation as R_cam_from_table above, and the same throw).
-  [[gnu::always_inline]] Terms terms(std::size_t ci, const Eigen::Vector3d& p, double dz_dv,
-                                     const Eigen::Matrix3d& R_cam_from_table, int triangle) const {
+  // The first step for two points of camera ci in one frame (at's arguments per point, the
+  // frame's rotation as R_cam_from_table above; the same throw): their geometry, in the camera
+  // frame.
+  [[gnu::always_inline]] Terms terms(std::size_t ci, const Eigen::Matrix3d& R_cam_from_table,
+                                     const Eigen::Vector3d& p0, double dz_dv0, int triangle0,
+                                     const Eigen::Vector3d& p1, double dz_dv1, int triangle1) const {
     Terms t;
-    if (!std::isfinite(dz_dv) || dz_dv == 0) return t;
+    const bool ok0 = std::isfinite(dz_dv0) && dz_dv0 != 0, ok1 = std::isfinite(dz_dv1) && dz_dv1 != 0;
+    if (!ok0 && !ok1) return t;
     const CameraModel& cam = cameras_[ci];
     const PerCamera& k = pcs_[ci];
-    const double g = std::abs(dz_dv);
+    const Lanes g = Lanes(dz_dv0, dz_dv1).abs();
+    // The points in the camera frame, whose origin is the camera centre: P = L p + c.
+    const Eigen::Matrix3d& L = cam.T_cam_from_rig.linear();
+    const Eigen::Vector3d& c = cam.T_cam_from_rig.translation();
+    const Lanes px(p0.x(), p1.x()), py(p0.y(), p1.y()), pz(p0.z(), p1.z());
+    const Lanes Px = L(0, 0) * px + L(0, 1) * py + L(0, 2) * pz + c.x();
+    const Lanes Py = L(1, 0) * px + L(1, 1) * py + L(1, 2) * pz + c.y();
+    const Lanes Pz = L(2, 0) * px + L(2, 1) * py + L(2, 2) * pz + c.z();
     // Each term below is a quotient num / den; finish divides both by one division (a point
     // costs one division and one square root; DESIGN.md "How a point is computed").
-    // The point in the camera frame, whose origin is the camera centre.
-    const Eigen::Vector3d P = cam.T_cam_from_rig * p;
     // Speckle: a = P to the laser, b = P to the camera centre = -P (dist = |P|), theta between
     // them: |a x b| = |a| |b| sin(theta), so dist / sin(theta) = |P|^2 sqrt(|a|^2 / |a x P|^2), and
     // the speckle's sigma_v^2 = (speckle_k dist / sin(theta) / g)^2 = (speckle_k |P|^2)^2 |a|^2 / (|a x P|^2 g^2).
-    const Eigen::Vector3d a = k.laser_origin_cam - P;
-    const double a2 = a.squaredNorm(), b2 = P.squaredNorm();
-    const double s2 = a.cross(P).squaredNorm();
-    if (s2 > kSin2Min * a2 * b2) {
-      if (!(b2 > k.dist_min2_mm2)) throw_too_near(ci, b2);  // sin u_obs >= 1: throws, naming the input
-      const double kb = k.speckle_k * b2;
-      t.speckle_num = kb * kb * a2;
-      t.speckle_den = s2 * (g * g);
-    }
+    const Lanes ax = k.laser_origin_cam.x() - Px, ay = k.laser_origin_cam.y() - Py, az = k.laser_origin_cam.z() - Pz;
+    const Lanes a2 = ax * ax + ay * ay + az * az, b2 = Px * Px + Py * Py + Pz * Pz;
+    const Lanes sx = ay * Pz - az * Py, sy = az * Px - ax * Pz, sz = ax * Py - ay * Px;
+    const Lanes s2 = sx * sx + sy * sy + sz * sz;
+    const auto speckle = s2 > kSin2Min * a2 * b2;
+    for (int j = 0; j < 2; ++j)  // sin u_obs >= 1: throws, naming the input
+      if ((j ? ok1 : ok0) && speckle[j] && !(b2[j] > k.dist_min2_mm2)) throw_too_near(ci, b2[j]);
+    const Lanes kb = k.speckle_k * b2;
+    t.speckle_num = speckle.select(kb * kb * a2, 0.0);
+    t.speckle_den = speckle.select(s2 * (g * g), 1.0);
     // The line's width on the sensor: the sheet (thickness w along the plane normal e) cuts the
     // surface (unit normal n) in a strip across the line, direction n x (n x e) / |n x e| =
     // (n (n.e) - e) / |n x e|, w / |n x e| long; its two ends P +- H, H = d w / (2 c2),
     // d = n (n.e) - e, c2 = |n x e|^2 (both unchanged by n -> -n: no side of the surface to
     // choose), projected by the camera give the width along v.
-    const double w = width_table_ ? width_at(std::sqrt(a2)) : w0_;
-    const Eigen::Vector3d n = R_cam_from_table * normals_[static_cast<std::size_t>(triangle)];
-    t.width_num = calc::kMinLineWidthPx;
-    const double ne = n.dot(k.e_cam);
-    const double c2 = n.cross(k.e_cam).squaredNorm();
-    if (c2 > 1e-12) {  // |n x e| > 1e-6: the sheet not tangent to the surface
-      const Eigen::Vector3d d = n * ne - k.e_cam;
-      if (!k.projected) {
-        // v = fy Y / Z + cy at P +- H, H = d s, s = w / (2 c2):
-        // v+ - v- = 2 fy s (d_y P_z - P_y d_z) / (P_z^2 - s^2 d_z^2) = fy w c2 (d_y P_z - P_y d_z) /
-        // (c2^2 P_z^2 - w^2 d_z^2 / 4), both ends in front of the camera when P_z > s |d_z|, i.e.
-        // P_z > 0 and that denominator > 0 (calc::Intrinsics::image_from_camera, paper eqs. 1-2).
-        const double den = (c2 * P.z()) * (c2 * P.z()) - 0.25 * (w * d.z()) * (w * d.z());
-        if (P.z() > 0 && den > 0) {
-          t.width_num = std::abs(cam.K.fy_px * w * c2 * (d.y() * P.z() - P.y() * d.z()));
-          t.width_den = den;
-        }
-      } else {
-        t.width_num = projected_width_px(cam, P, d * (0.5 * w / c2));
-      }
+    const Lanes w = width_table_ ? Lanes(width_at(std::sqrt(a2[0])), width_at(std::sqrt(a2[1]))) : Lanes::Constant(w0_);
+    const Eigen::Vector3d n0 = R_cam_from_table * normals_[static_cast<std::size_t>(triangle0)];
+    const Eigen::Vector3d n1 = R_cam_from_table * normals_[static_cast<std::size_t>(triangle1)];
+    const Lanes nx(n0.x(), n1.x()), ny(n0.y(), n1.y()), nz(n0.z(), n1.z());
+    const double ex = k.e_cam.x(), ey = k.e_cam.y(), ez = k.e_cam.z();
+    const Lanes ne = nx * ex + ny * ey + nz * ez;
+    const Lanes cx = ny * ez - nz * ey, cy = nz * ex - nx * ez, cz = nx * ey - ny * ex;
+    const Lanes c2 = cx * cx + cy * cy + cz * cz;
+    const auto strip = c2 > 1e-12;  // |n x e| > 1e-6: the sheet not tangent to the surface
+    const Lanes dx = nx * ne - ex, dy = ny * ne - ey, dz = nz * ne - ez;
+    if (!k.projected) {
+      // v = fy Y / Z + cy at P +- H, H = d s, s = w / (2 c2):
+      // v+ - v- = 2 fy s (d_y P_z - P_y d_z) / (P_z^2 - s^2 d_z^2) = fy w c2 (d_y P_z - P_y d_z) /
+      // (c2^2 P_z^2 - w^2 d_z^2 / 4), both ends in front of the camera when P_z > s |d_z|, i.e.
+      // P_z > 0 and that denominator > 0 (calc::Intrinsics::image_from_camera, paper eqs. 1-2).
+      const Lanes den = (c2 * Pz) * (c2 * Pz) - 0.25 * (w * dz) * (w * dz);
+      const auto seen = strip && Pz > 0 && den > 0;
+      t.width_num = seen.select((cam.K.fy_px * w * c2 * (dy * Pz - Py * dz)).abs(), calc::kMinLineWidthPx);
+      t.width_den = seen.select(den, 1.0);
+    } else {
+      const Lanes s = 0.5 * w / c2;
+      for (int j = 0; j < 2; ++j)
+        t.width_num[j] = strip[j] ? projected_width_px(cam, Eigen::Vector3d(Px[j], Py[j], Pz[j]),
+                                                       Eigen::Vector3d(dx[j], dy[j], dz[j]) * s[j])
+                                  : calc::kMinLineWidthPx;
     }
-    t.g = g;
+    t.g = Lanes(ok0 ? g[0] : 0.0, ok1 ? g[1] : 0.0);
     return t;
   }
 
-  // at's second step: the sigma from the point's terms.
-  [[gnu::always_inline]] void finish(std::size_t ci, const Terms& t, float& sigma_v_px, float& sigma_z_mm) const {
-    if (t.g == 0) {
-      sigma_v_px = sigma_z_mm = 0.0f;
-      return;
-    }
+  // The second step: the sigmas of a pair's first `lanes` points (1 or 2) into sigma_v_px[0..],
+  // sigma_z_mm[0..].
+  [[gnu::always_inline]] void finish(std::size_t ci, const Terms& t, int lanes, float* sigma_v_px,
+                                     float* sigma_z_mm) const {
     // num_s / den_s and num_w / den_w by the one reciprocal of den_s den_w (both are products of
     // a few millimetre-scale squares: far from a double's overflow and underflow).
-    const double inv = 1 / (t.speckle_den * t.width_den);
-    const double w_px = std::max(calc::kMinLineWidthPx, t.width_num * t.speckle_den * inv);
-    const double sv_peak = pcs_[ci].peak(w_px);
-    const double sv2_speckle = t.speckle_num * t.width_den * inv;
-    const double sv = std::sqrt(sv_peak * sv_peak + sv2_speckle);
-    sigma_v_px = static_cast<float>(sv);
-    sigma_z_mm = static_cast<float>(sv * t.g);
+    const Lanes inv = 1.0 / (t.speckle_den * t.width_den);
+    const Lanes w_raw = t.width_num * t.speckle_den * inv;
+    const Lanes w_px = (w_raw > calc::kMinLineWidthPx).select(w_raw, calc::kMinLineWidthPx);
+    const calc::PeakSigmaCurve& peak = pcs_[ci].peak;
+    const Lanes sv_peak(peak(w_px[0]), peak(w_px[1]));
+    const Lanes sv = (sv_peak * sv_peak + t.speckle_num * t.width_den * inv).sqrt();
+    const Lanes sz = sv * t.g;
+    for (int j = 0; j < lanes; ++j) {
+      const bool has = t.g[j] != 0;
+      sigma_v_px[j] = has ? static_cast<float>(sv[j]) : 0.0f;
+      sigma_z_mm[j] = has ? static_cast<float>(sz[j]) : 0.0f;
+    }
   }
 
  private:

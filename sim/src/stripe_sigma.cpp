@@ -173,16 +173,43 @@ void Simulator::stripe_sigma(ScanResult& ideal, const std::vector<CameraModel>& 
   ideal.sigma_z_mm.assign(n, 0.0f);
   std::vector<detail::Triangulator> tri;
   for (const auto& cam : cameras) tri.emplace_back(cam, laser);
+  // Two points at a time where neighbours share the frame and the camera (PointSigma's lanes),
+  // else one: the values do not depend on the pairing.
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 2048), [&](const auto& r) {
+    struct Held {
+      std::size_t i;
+      Eigen::Vector3d p;
+      double dz_dv;
+    };
+    std::optional<Held> held;
+    auto single = [&](const Held& h) {
+      const Observation& o = obs[h.i];
+      sigma.at(static_cast<std::size_t>(o.camera), h.p, h.dz_dv,
+               trajectory.frames[static_cast<std::size_t>(o.frame)].T_rig_from_table.linear(), o.triangle,
+               ideal.sigma_v_px[h.i], ideal.sigma_z_mm[h.i]);
+    };
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
       const Observation& o = obs[i];
       const std::size_t ci = static_cast<std::size_t>(o.camera);
       double dz_dv = 0;
       const std::optional<Eigen::Vector3d> pt = tri[ci].point(o.uv.x(), o.uv.y(), &dz_dv);
       if (!pt) continue;  // no point: sigma 0
-      sigma.at(ci, *pt, dz_dv, trajectory.frames[static_cast<std::size_t>(o.frame)].T_rig_from_table.linear(),
-               o.triangle, ideal.sigma_v_px[i], ideal.sigma_z_mm[i]);
+      if (held && obs[held->i].frame == o.frame && obs[held->i].camera == o.camera) {
+        const Held& h = *held;
+        const Eigen::Matrix3d R =
+            sigma.R_cam_from_table(ci, trajectory.frames[static_cast<std::size_t>(o.frame)].T_rig_from_table.linear());
+        const auto t = sigma.terms(ci, R, h.p, h.dz_dv, obs[h.i].triangle, *pt, dz_dv, o.triangle);
+        float sv[2], sz[2];
+        sigma.finish(ci, t, 2, sv, sz);
+        ideal.sigma_v_px[h.i] = sv[0], ideal.sigma_z_mm[h.i] = sz[0];
+        ideal.sigma_v_px[i] = sv[1], ideal.sigma_z_mm[i] = sz[1];
+        held.reset();
+        continue;
+      }
+      if (held) single(*held);
+      held = Held{i, *pt, dz_dv};
     }
+    if (held) single(*held);
   });
   detail::stripe_sigma_quantiles(ideal);
 }
