@@ -100,9 +100,13 @@ class PointSigma {
     // d = n (n.e) - e, c2 = |n x e|^2 (both unchanged by n -> -n: no side of the surface to
     // choose), projected by the camera give the width along v.
     const Lanes w = width_table_ ? Lanes(width_at(std::sqrt(a2[0])), width_at(std::sqrt(a2[1]))) : Lanes::Constant(w0_);
-    const Eigen::Vector3d n0 = R_cam_from_table * normals_[static_cast<std::size_t>(triangle0)];
-    const Eigen::Vector3d n1 = R_cam_from_table * normals_[static_cast<std::size_t>(triangle1)];
-    const Lanes nx(n0.x(), n1.x()), ny(n0.y(), n1.y()), nz(n0.z(), n1.z());
+    const Eigen::Vector3d& m0 = normals_[static_cast<std::size_t>(triangle0)];
+    const Eigen::Vector3d& m1 = normals_[static_cast<std::size_t>(triangle1)];
+    const Lanes mx(m0.x(), m1.x()), my(m0.y(), m1.y()), mz(m0.z(), m1.z());
+    const Eigen::Matrix3d& R = R_cam_from_table;
+    const Lanes nx = R(0, 0) * mx + R(0, 1) * my + R(0, 2) * mz;
+    const Lanes ny = R(1, 0) * mx + R(1, 1) * my + R(1, 2) * mz;
+    const Lanes nz = R(2, 0) * mx + R(2, 1) * my + R(2, 2) * mz;
     const double ex = k.e_cam.x(), ey = k.e_cam.y(), ez = k.e_cam.z();
     const Lanes ne = nx * ex + ny * ey + nz * ez;
     const Lanes cx = ny * ez - nz * ey, cy = nz * ex - nx * ez, cz = nx * ey - ny * ex;

@@ -6,6 +6,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -28,15 +29,19 @@ namespace lts::sim {
 namespace {
 
 // The k-th smallest value (k from 0) of v at two ranks, for floats that are all in [+0, +inf]:
-// their bit patterns order as unsigned integers, so counts of the top 11 bits find each rank's
-// top bits, counts of the next 11 bits among the values with those its next, and counts of the
-// last 10 its exact value (a radix select; Knuth, TAOCP vol. 3, 5.2.5). The values
-// std::nth_element would give, in three passes over v (both ranks at once), without a copy of it
-// and with counts small enough for the stack; nullopt when v holds a NaN or a value with the sign
-// bit set (-0 included), or more values than the counts hold.
+// their bit patterns order as unsigned integers, so counts of the top 16 bits find each rank's
+// top bits, and counts of the low 16 bits among the values with those its exact value (a radix
+// select; Knuth, TAOCP vol. 3, 5.2.5). The values std::nth_element would give, in two passes
+// over v (both ranks at once), without a copy of it; nullopt when v holds a NaN or a value with
+// the sign bit set (-0 included), or more values than the counts hold. Two passes of 2^16 bins
+// took 0.54 of the time of three of 2^11 (docs/BENCHMARKS.md 2026-12-22); the counts (3 x 256 KB)
+// are the calling thread's, kept from call to call, so that only its first call pays for their
+// pages.
 std::optional<std::array<float, 2>> radix_select(const std::vector<float>& v, std::size_t k0, std::size_t k1) {
   if (v.size() >= (std::size_t{1} << 32)) return std::nullopt;
-  using Counts = std::array<std::uint32_t, 2048>;
+  using Counts = std::array<std::uint32_t, 1u << 16>;
+  thread_local const std::unique_ptr<std::array<Counts, 3>> counts = std::make_unique<std::array<Counts, 3>>();
+  Counts &c = (*counts)[0], &c0 = (*counts)[1], &c1 = (*counts)[2];
   // The bin of rank k in c; k becomes the rank within the bin.
   auto find = [](const Counts& c, std::size_t& k) {
     std::size_t sum = 0;
@@ -49,33 +54,25 @@ std::optional<std::array<float, 2>> radix_select(const std::vector<float>& v, st
     }
   };
   std::size_t k[2] = {k0, k1};
-  std::uint32_t prefix[2] = {0, 0};  // the bits found so far, of each rank
-  {
-    Counts c{};
-    for (const float x : v) {
-      const auto b = std::bit_cast<std::uint32_t>(x);
-      if (b > 0x7f800000u) return std::nullopt;  // a NaN or a negative value
-      ++c[b >> 21];
-    }
-    for (int r = 0; r < 2; ++r) prefix[r] = find(c, k[r]);
+  c.fill(0);
+  std::uint32_t bad = 0;
+  for (const float x : v) {
+    const auto b = std::bit_cast<std::uint32_t>(x);
+    bad |= static_cast<std::uint32_t>(b > 0x7f800000u);  // a NaN or a negative value
+    ++c[b >> 16];
   }
-  // bits [shift, shift + width) among the values whose bits above them equal each rank's prefix
-  for (const auto& [shift, width] : {std::pair{10, 11}, std::pair{0, 10}}) {
-    const int up = shift + width;
-    const std::uint32_t mask = (1u << width) - 1;
-    Counts c0{}, c1{};
-    const bool same = prefix[0] == prefix[1];
-    for (const float x : v) {
-      const auto b = std::bit_cast<std::uint32_t>(x);
-      const std::uint32_t top = b >> up, d = (b >> shift) & mask;
-      if (top == prefix[0]) ++c0[d];
-      else if (top == prefix[1]) ++c1[d];
-    }
-    const std::uint32_t d0 = find(c0, k[0]), d1 = find(same ? c0 : c1, k[1]);
-    prefix[0] = (prefix[0] << width) | d0;
-    prefix[1] = (prefix[1] << width) | d1;
+  if (bad) return std::nullopt;
+  const std::uint32_t top0 = find(c, k[0]), top1 = find(c, k[1]);
+  c0.fill(0);
+  if (top1 != top0) c1.fill(0);
+  for (const float x : v) {
+    const auto b = std::bit_cast<std::uint32_t>(x);
+    const std::uint32_t top = b >> 16;
+    if (top == top0) ++c0[b & 0xffffu];
+    else if (top == top1) ++c1[b & 0xffffu];
   }
-  return std::array<float, 2>{std::bit_cast<float>(prefix[0]), std::bit_cast<float>(prefix[1])};
+  const std::uint32_t low0 = find(c0, k[0]), low1 = find(top1 == top0 ? c0 : c1, k[1]);
+  return std::array<float, 2>{std::bit_cast<float>((top0 << 16) | low0), std::bit_cast<float>((top1 << 16) | low1)};
 }
 
 // Median and p95 (nearest rank, as the resolution quantiles) of v; at_q = p95.
