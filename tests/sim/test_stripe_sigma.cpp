@@ -4,8 +4,12 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <cmath>
+#include <limits>
 #include <numbers>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -14,6 +18,7 @@
 #include "lts/sim/noise.hpp"
 #include "lts/sim/scene.hpp"
 #include "lts/sim/simulator.hpp"
+#include "point_sigma.hpp"  // sim/src: detail::stripe_sigma_quantiles
 #include "scan_fixture.hpp"
 #include "stripe_sigma_reference.hpp"
 
@@ -343,4 +348,46 @@ TEST_CASE("physics noise: the scan's own sigma throws as stripe_sigma does, and 
   CHECK(e0.bytes_per_point == 72);
   CHECK(ea.bytes_per_point == 72);
   CHECK(ep.bytes_per_point == 80);
+}
+
+TEST_CASE("physics noise: the sigma quantiles equal std::nth_element's nearest ranks on awkward arrays") {
+  // detail::stripe_sigma_quantiles (a radix select on the floats' bits, with a fallback by
+  // comparisons for NaN and negative values) against nth_element on a copy: ranks at floor(q (n -
+  // 1) + 0.5), q = 0.5 and 0.95.
+  auto nearest_rank = [](std::vector<float> v, double q) {
+    const std::size_t k = std::min(v.size() - 1, static_cast<std::size_t>(std::floor(q * double(v.size() - 1) + 0.5)));
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
+    return v[k];
+  };
+  auto check = [&](const std::vector<float>& v, const char* what) {
+    CAPTURE(what);
+    sim::ScanResult r;
+    r.sigma_v_px = v;
+    r.sigma_z_mm = v;
+    sim::detail::stripe_sigma_quantiles(r);
+    CHECK(r.metrics.sigma_v_px.n == v.size());
+    // compared as bits: NaN ranks compare equal to themselves that way
+    auto bits = [](double x) { return std::bit_cast<std::uint32_t>(static_cast<float>(x)); };
+    CHECK(bits(r.metrics.sigma_v_px.median) == bits(nearest_rank(v, 0.5)));
+    CHECK(bits(r.metrics.sigma_v_px.p95) == bits(nearest_rank(v, 0.95)));
+    CHECK(bits(r.metrics.sigma_z_mm.median) == bits(r.metrics.sigma_v_px.median));
+  };
+  std::mt19937 rng(7);
+  std::vector<float> v(100001);
+  // values over 40 octaves, zeros and infinities among them: the ranks' top bits differ
+  std::uniform_real_distribution<double> octave(-30, 10);
+  for (float& x : v) x = static_cast<float>(std::exp2(octave(rng)));
+  v[5] = 0, v[77] = std::numeric_limits<float>::infinity(), v[9000] = std::numeric_limits<float>::denorm_min();
+  check(v, "40 octaves");
+  // one value: median and p95 in the same bin of top bits and of low bits
+  check(std::vector<float>(5000, 0.0427f), "one value");
+  // values within one bin of the top 16 bits (one 128th of an octave): the ranks share their top bits
+  std::uniform_int_distribution<std::uint32_t> low(0, 0xffff);
+  for (float& x : v) x = std::bit_cast<float>((std::bit_cast<std::uint32_t>(0.0427f) & 0xffff0000u) | low(rng));
+  check(v, "one top bin");
+  check({0.25f}, "a single value");
+  check({3.0f, 1.0f}, "two values");
+  // a NaN and a -0: the comparisons' fallback
+  check({0.5f, -0.0f, 0.25f, 1.0f}, "a negative zero");
+  check({0.5f, std::numeric_limits<float>::quiet_NaN(), 0.25f, 1.0f, 2.0f}, "a NaN");
 }
