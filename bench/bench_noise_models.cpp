@@ -17,7 +17,9 @@
 // Per model: wall time per frame (median of --repeats rounds, the models alternating in each round),
 // the ratio to the plain scan, and the height error it leaves in the cloud (rms of measured minus
 // ideal Z over the points, and its median |dz|), with the physics model's median and p95 sigma_z;
-// process CPU seconds beside the wall time (on a loaded machine the CPU varies far less). Then
+// process CPU seconds beside the wall time (on a loaded machine the CPU varies far less); the
+// sigma's cost also as the difference of each scan's fastest round (a busy machine only adds to
+// a round, so the minimum is the steadiest figure under load). Then
 // the separate pass Simulator::stripe_sigma alone against the plain per-point oracle of the tests
 // (tests/sim/stripe_sigma_reference.hpp, the code before 2026-12-22), alternating, and the points
 // whose sigma differs between the scan's, the pass's and the oracle's.

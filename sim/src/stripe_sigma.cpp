@@ -101,7 +101,7 @@ Quantiles median_p95(const std::vector<float>& v) {
 
 // The per-call part of PointSigma (point_sigma.hpp): the closed forms of calc/stripe_noise.hpp
 // (the speckle sigma_z, the line's width seen, the peak detector's sigma_v) per point, rearranged
-// so that a point costs four divisions and two square roots and no transcendental function
+// so that a point costs one division and one square root and no transcendental function
 // (DESIGN.md "Stripe noise from physics", "How a point is computed"; docs/BENCHMARKS.md
 // 2026-12-22). What does not change from point to point is taken out of the loop, with the calc
 // functions' argument checks done once here (a point whose own value would fail one goes through

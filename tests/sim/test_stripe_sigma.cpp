@@ -359,7 +359,7 @@ TEST_CASE("physics noise: the sigma quantiles equal std::nth_element's nearest r
     std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
     return v[k];
   };
-  auto check = [&](const std::vector<float>& v, const char* what) {
+  auto check = [&](const std::vector<float>& v, const std::string& what) {
     CAPTURE(what);
     sim::ScanResult r;
     r.sigma_v_px = v;
