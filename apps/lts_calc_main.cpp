@@ -523,7 +523,10 @@ void skew_and_noise(const Options& o, Design& s) {
     if (o.snr) {
       s.ni.snr = *o.snr;
     } else {
-      s.ni.snr = lts::calc::snr_from_light_budget(budget);
+      // the budget's shot and read noise (calc::PeakNoise); a given --snr is white noise at it
+      const lts::calc::PeakNoise pn = lts::calc::peak_noise_from_light_budget(budget);
+      s.ni.snr = pn.snr;
+      s.ni.shot_fraction = pn.shot_fraction;
       s.snr_source = fmt::format("light budget: {} of {} e- well, {} e- read noise{}", g(budget.fill),
                                g(budget.full_well_e), g(budget.read_noise_e),
                                s.cam && s.cam->full_well_e && s.cam->read_noise_e ? "" : " (defaults)");

@@ -106,7 +106,8 @@ int main(int argc, char** argv) {
     if (c.device && c.device->full_well_e) b.full_well_e = *c.device->full_well_e;
     if (c.device && c.device->read_noise_e) b.read_noise_e = *c.device->read_noise_e;
     const double n = f_number > 0 ? f_number : c.lens ? c.lens->working_f_number() : 8.0;
-    physics.physics.cameras.push_back({c.f_mm, n, snr > 0 ? snr : calc::snr_from_light_budget(b)});
+    const calc::PeakNoise pn = snr > 0 ? calc::PeakNoise{snr, 0.0} : calc::peak_noise_from_light_budget(b);
+    physics.physics.cameras.push_back({c.f_mm, n, pn.snr, pn.shot_fraction});
     stripe.cameras[k].f_number = n;
     stripe.cameras[k].full_well_e = b.full_well_e;
     stripe.cameras[k].read_noise_e = b.read_noise_e;

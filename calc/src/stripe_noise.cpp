@@ -91,6 +91,11 @@ double snr_from_light_budget(const WellFillBudget& b) {
   return s / std::sqrt(s + b.read_noise_e * b.read_noise_e);
 }
 
+PeakNoise peak_noise_from_light_budget(const WellFillBudget& b) {
+  (void)snr_from_light_budget(b);  // its checks, naming the budget's inputs
+  return peak_noise_from_electrons(b.fill * b.full_well_e, b.read_noise_e);
+}
+
 std::string_view to_string(BindingLimit b) {
   switch (b) {
     case BindingLimit::pixel: return "pixel";
@@ -118,14 +123,15 @@ WorkingPointNoise working_point_noise(const WorkingPointNoiseInputs& in) {
   }
   if (in.line_width_mm) {
     r.line_width_px = std::max(kMinLineWidthPx, line_width_seen_mm(*in.line_width_mm, beta) / positive(in.ps_v_mm, "ps_v_mm"));
-    r.peak_sigma_v_px = peak_sigma_v_px(in.detector, *r.line_width_px, in.snr);
+    const PeakNoise noise{in.snr, in.shot_fraction};
+    r.peak_sigma_v_px = peak_sigma_v_px(in.detector, *r.line_width_px, noise);
     r.peak_sigma_z_mm = peak_sigma_z_mm(*r.peak_sigma_v_px, in.ps_v_mm, beta);
     // The best width: a grid search (89 widths, the curve has one minimum between the bias' fall
     // and the noise's rise, DESIGN.md "Stripe noise from physics"); seen width = w cos(beta) on a
     // flat part at the working point, so the width at the part is w_px ps_v / cos(beta).
-    double best_w = kBestLineWidthMinPx, best_sv = peak_sigma_v_px(in.detector, best_w, in.snr);
+    double best_w = kBestLineWidthMinPx, best_sv = peak_sigma_v_px(in.detector, best_w, noise);
     for (double w = kBestLineWidthMinPx + kBestLineWidthStepPx; w <= kBestLineWidthMaxPx + 1e-9; w += kBestLineWidthStepPx) {
-      const double sv = peak_sigma_v_px(in.detector, w, in.snr);
+      const double sv = peak_sigma_v_px(in.detector, w, noise);
       if (sv < best_sv) best_w = w, best_sv = sv;
     }
     r.best_line_width_px = best_w;

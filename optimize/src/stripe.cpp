@@ -29,7 +29,10 @@ calc::WorkingPointNoise stripe_figures(const Pair& pair, const Design& design, c
   calc::WellFillBudget budget;
   if (cam.full_well_e) budget.full_well_e = *cam.full_well_e;
   if (cam.read_noise_e) budget.read_noise_e = *cam.read_noise_e;
-  in.snr = q.snr ? *q.snr : calc::snr_from_light_budget(budget);
+  // a given snr: white noise at it; else the budget's shot and read noise (calc::PeakNoise)
+  const calc::PeakNoise pn = q.snr ? calc::PeakNoise{*q.snr, 0.0} : calc::peak_noise_from_light_budget(budget);
+  in.snr = pn.snr;
+  in.shot_fraction = pn.shot_fraction;
   return calc::working_point_noise(in);
 }
 

@@ -372,7 +372,10 @@ void read_physics_noise(Section& s, const catalog::Catalog& devices, Scene& scen
     calc::WellFillBudget budget;  // calc/stripe_noise.hpp: its defaults where the catalogue has none
     if (c.device && c.device->full_well_e) budget.full_well_e = *c.device->full_well_e;
     if (c.device && c.device->read_noise_e) budget.read_noise_e = *c.device->read_noise_e;
-    pc.snr = ph.snr ? *ph.snr : calc::snr_from_light_budget(budget);
+    // [noise] snr alone: white noise at it; else the budget's shot and read noise (calc::PeakNoise)
+    const calc::PeakNoise pn = ph.snr ? calc::PeakNoise{*ph.snr, 0.0} : calc::peak_noise_from_light_budget(budget);
+    pc.snr = pn.snr;
+    pc.shot_fraction = pn.shot_fraction;
     ph.cameras.push_back(pc);
   }
 }

@@ -132,7 +132,7 @@ detail::PointSigma::PointSigma(const std::vector<CameraModel>& cameras, const La
     // sigma_z = C lambda / (2 pi sin u_obs sin theta) with sin u_obs = (f / N) / (2 dist)
     // (Dorsch et al. 1994; calc::speckle_sigma_z_mm, calc::speckle_sin_u_obs)
     pcs_.push_back({cameras[c].centre_rig(), ph.speckle_contrast * ph.wavelength_used_nm * 1e-6 / (M_PI * pupil),
-                    0.25 * pupil * pupil, calc::PeakSigmaCurve(detector, pc.snr),  // checks the snr
+                    0.25 * pupil * pupil, calc::PeakSigmaCurve(detector, calc::PeakNoise{pc.snr, pc.shot_fraction}),  // checks them
                     !cameras[c].K.distortion.is_zero()});
   }
   width_table_ = !ph.line_width_vs_distance.empty();

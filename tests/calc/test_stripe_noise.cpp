@@ -165,6 +165,108 @@ TEST_CASE("peak detectors: sigma_v against a Monte Carlo of the model over phase
   MESSAGE("worst |model / Monte Carlo - 1| = " << worst);
 }
 
+TEST_CASE("peak detectors: sigma_v under shot and read noise against a Monte Carlo of the model") {
+  // The model under signal-dependent noise (PeakNoise: pixel variance S_i + r^2 electrons) drawn
+  // here with the standard library's Poisson and normal generators on the test's own pixel
+  // integrals and detectors: A_e electrons in the centred line's brightest pixel, read noise 3 e
+  // (shot fraction 0.92 at snr 10, 0.9999 at 1000), the column clipped at 0; the RMS of
+  // (detected - true) over the columns with a peak against peak_sigma_v_px, within 20 % over
+  // w 0.5-10 px and snr 10-1000 (measured: within 6.3 %). The white model at the same snr (the
+  // shot fraction ignored) fails 26 of these 108 cells, by up to 1.8 times (the 3-point fit on
+  // lines of 0.5-3 px; the others' noise at snr 10-30 on wider lines).
+  std::mt19937_64 rng(2027);
+  std::uniform_real_distribution<double> U(-0.5, 0.5);
+  std::normal_distribution<double> N(0.0, 1.0);
+  const double read_e = 3;
+  double worst = 0;
+  for (PeakDetector d : {PeakDetector::centre_of_gravity, PeakDetector::gaussian_fit, PeakDetector::zero_crossing})
+    for (double snr : {10.0, 30.0, 100.0, 1000.0}) {
+      const double a_e = 0.5 * (snr * snr + std::sqrt(snr * snr * snr * snr + 4 * snr * snr * read_e * read_e));
+      const PeakNoise noise = peak_noise_from_electrons(a_e, read_e);
+      // by hand: snr = A / sqrt(A + r^2), f = A / (A + r^2)
+      CHECK(noise.snr == doctest::Approx(snr).epsilon(1e-12).scale(0));
+      CHECK(noise.shot_fraction == doctest::Approx(a_e / (a_e + 9)).epsilon(1e-12).scale(0));
+      for (double w : {0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 10.0}) {
+        const int R = static_cast<int>(std::ceil(w)) + 6;
+        double se = 0;
+        int n = 0;
+        for (int t = 0; t < 6000; ++t) {
+          const double phase = U(rng);
+          std::vector<double> I = pixels(w / 4, phase, R);
+          for (double& x : I) {
+            const double shot = static_cast<double>(std::poisson_distribution<long long>(a_e * x)(rng));
+            x = std::max(0.0, (shot + read_e * N(rng)) / a_e);
+          }
+          const double x = detect_t(d, I, half_width_of(w));
+          if (std::isnan(x)) continue;
+          se += (x - R - phase) * (x - R - phase);
+          ++n;
+        }
+        const double mc = std::sqrt(se / n), model = peak_sigma_v_px(d, w, noise);
+        CAPTURE(to_string(d));
+        CAPTURE(w);
+        CAPTURE(snr);
+        CAPTURE(mc);
+        CAPTURE(model);
+        REQUIRE(n > 1000);
+        CHECK(std::abs(model / mc - 1) < 0.20);
+        worst = std::max(worst, std::abs(model / mc - 1));
+      }
+    }
+  MESSAGE("worst |model / Monte Carlo - 1| = " << worst);
+  // White noise is the shot fraction 0: the snr-only function, bit for bit
+  for (PeakDetector d : {PeakDetector::centre_of_gravity, PeakDetector::gaussian_fit, PeakDetector::zero_crossing})
+    for (double w : {0.4, 1.3, 5.0})
+      for (double snr : {15.0, 300.0}) {
+        CHECK(peak_sigma_v_px(d, w, PeakNoise{snr, 0.0}) == peak_sigma_v_px(d, w, snr));
+        CHECK(peak_noise_sigma_px(d, w, PeakNoise{snr, 0.0}) == peak_noise_sigma_px(d, w, snr));
+      }
+  CHECK_THROWS_AS(peak_sigma_v_px(PeakDetector::gaussian_fit, 4, PeakNoise{50, 1.5}), std::invalid_argument);
+  CHECK_THROWS_AS(peak_sigma_v_px(PeakDetector::gaussian_fit, 4, PeakNoise{0, 0.5}), std::invalid_argument);
+  CHECK_THROWS_AS(peak_noise_from_electrons(0, 3), std::invalid_argument);
+  CHECK_THROWS_AS(peak_noise_from_electrons(100, -1), std::invalid_argument);
+}
+
+TEST_CASE("peak detectors: the first-order noise under shot noise against the test's own derivatives") {
+  // sigma_noise^2 = phase mean of sum_i (dx/dI_i)^2 (f I_i + 1 - f) / snr^2 with the derivatives by
+  // central differences of the test's detectors on its own pixel integrals (1000 phases): at f = 1
+  // (pure shot noise) within 3 %, and linear in f between the white and the shot figure; below
+  // the white figure (the flanks carry less noise than the peak). With the shot table replaced by
+  // the white one, 24 of these 36 checks fail.
+  for (PeakDetector d : {PeakDetector::centre_of_gravity, PeakDetector::zero_crossing, PeakDetector::gaussian_fit})
+    for (double w : {2.0, 3.0, 5.0, 8.0}) {
+      const int R = static_cast<int>(std::ceil(w)) + 6, h = half_width_of(w);
+      double shot = 0;
+      constexpr int kN = 1000;
+      for (int p = 0; p < kN; ++p) {
+        const double phase = (p + 0.5) / kN - 0.5;
+        std::vector<double> I = pixels(w / 4, phase, R);
+        for (int i = 0; i < 2 * R + 1; ++i) {
+          const double step = 1e-6 * std::min(1.0, I[i]);
+          if (!(step > 0)) continue;
+          std::vector<double> J = I;
+          J[i] = I[i] + step;
+          const double xp = detect_t(d, J, h);
+          J[i] = I[i] - step;
+          const double xm = detect_t(d, J, h);
+          if (std::isnan(xp) || std::isnan(xm)) continue;
+          const double g = (xp - xm) / (2 * step);
+          shot += g * g * I[i] / kN;
+        }
+      }
+      CAPTURE(to_string(d));
+      CAPTURE(w);
+      const double lib = peak_noise_sigma_px(d, w, PeakNoise{1.0, 1.0}), mine = std::sqrt(shot);
+      CAPTURE(lib);
+      CAPTURE(mine);
+      CHECK(std::abs(lib / mine - 1) < 0.03);
+      const double white = peak_noise_sigma_px(d, w, 1.0);
+      CHECK(lib < white);
+      const double mixed = peak_noise_sigma_px(d, w, PeakNoise{1.0, 0.3});
+      CHECK(mixed * mixed == doctest::Approx(0.7 * white * white + 0.3 * lib * lib).epsilon(1e-12).scale(0));
+    }
+}
+
 TEST_CASE("peak detectors: the parts of sigma_v, the noise's scaling and the Cramer-Rao floor") {
   for (PeakDetector d : {PeakDetector::centre_of_gravity, PeakDetector::zero_crossing})
     for (double w : {0.5, 1.0, 3.0, 8.0}) {
@@ -291,6 +393,24 @@ TEST_CASE("PeakSigmaCurve: peak_sigma_v_px at one detector and snr, tabulated") 
       CHECK(curve(0.1) == peak_sigma_v_px(d, 0.1, snr));
     }
   }
+  // Under shot and read noise (the default light budget: 5000 e, 10 e read noise): the same
+  // interpolation against the function at that noise.
+  const PeakNoise budget = peak_noise_from_light_budget({});
+  CHECK(budget.snr == snr_from_light_budget({}));
+  CHECK(budget.shot_fraction == doctest::Approx(5000.0 / 5100).epsilon(1e-12).scale(0));
+  for (PeakDetector d : {PeakDetector::centre_of_gravity, PeakDetector::gaussian_fit, PeakDetector::zero_crossing}) {
+    const PeakSigmaCurve curve(d, budget);
+    std::vector<double> err;
+    for (int i = 0; 0.25 + 0.00317 * i < 16; ++i) {
+      const double w = 0.25 + 0.00317 * i;
+      err.push_back(std::abs(curve(w) / peak_sigma_v_px(d, w, budget) - 1));
+    }
+    std::sort(err.begin(), err.end());
+    CHECK(err[err.size() * 999 / 1000] < 5e-4);
+    CHECK(err.back() < 5e-3);
+    CHECK(curve(20.0) == peak_sigma_v_px(d, 20.0, budget));
+  }
+  CHECK_THROWS_AS(PeakSigmaCurve(PeakDetector::centre_of_gravity, PeakNoise{70, -0.1}), std::invalid_argument);
   const PeakSigmaCurve cog(PeakDetector::centre_of_gravity, 70);
   CHECK_THROWS_AS(cog(0.0), std::invalid_argument);
   CHECK_THROWS_AS(PeakSigmaCurve(PeakDetector::centre_of_gravity, 0.0), std::invalid_argument);

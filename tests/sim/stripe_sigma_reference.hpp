@@ -43,7 +43,7 @@ inline ReferenceSigma reference_stripe_sigma(const sim::Simulator& simulator, co
   // The peak detector's sigma_v through calc's curve of it at each camera's snr (what the scan's
   // physics noise evaluates; the curve against calc::peak_sigma_v_px is tests/calc's).
   std::vector<calc::PeakSigmaCurve> peak;
-  for (const auto& pc : ph.cameras) peak.emplace_back(detector, pc.snr);
+  for (const auto& pc : ph.cameras) peak.emplace_back(detector, calc::PeakNoise{pc.snr, pc.shot_fraction});
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 2048), [&](const auto& r) {
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
       const sim::Observation& o = obs[i];

@@ -111,6 +111,17 @@ TEST_CASE("physics noise: the scene keys, the catalogue defaults and the errors"
   if (a.cameras[0].device->full_well_e) b.full_well_e = *a.cameras[0].device->full_well_e;
   if (a.cameras[0].device->read_noise_e) b.read_noise_e = *a.cameras[0].device->read_noise_e;
   CHECK(a.noise.physics.cameras[0].snr == calc::snr_from_light_budget(b));
+  // and its shot fraction, by hand S / (S + r^2), S = fill * full well (the defaults: 5000 / 5100)
+  const double s_e = b.fill * b.full_well_e;
+  CHECK(a.noise.physics.cameras[0].shot_fraction == doctest::Approx(s_e / (s_e + b.read_noise_e * b.read_noise_e)).epsilon(1e-12).scale(0));
+  // a given snr is white noise at it (shot fraction 0)
+  const sim::Scene given = test::scene_from(
+      "[part]\nmesh = \"plate.obj\"\n[[laser]]\norigin_mm = [0, 0, 400]\n"
+      "[[camera]]\ncamera = \"basler-aca1300-200um\"\nlens = \"computar-m1614-mp2\"\nstandoff_mm = 320\ntilt_deg = 30\n"
+      "target_mm = [0, 0, 10]\n[motion]\nspeed_mm_s = 20\nframe_rate_hz = 100\n"
+      "[noise]\nmodel = \"physics\"\nwavelength_nm = 660\nline_width_mm = 0.1\nsnr = 40\n");
+  CHECK(given.noise.physics.cameras[0].snr == 40);
+  CHECK(given.noise.physics.cameras[0].shot_fraction == 0);
   CHECK(a.noise.physics.speckle_contrast == 1.0);
   CHECK(a.noise.physics.peak == "cog");
   // written back as given

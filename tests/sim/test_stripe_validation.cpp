@@ -238,3 +238,77 @@ TEST_CASE("peak detectors on rendered columns: sigma_v of a point of unknown pha
   }
   MESSAGE("worst |model / rendered - 1| = " << worst);
 }
+
+TEST_CASE("peak detectors on rendered columns under shot and read noise: sigma_v against calc::peak_sigma_v_px") {
+  // The model under signal-dependent noise (calc::PeakNoise: pixel variance S_i + r^2 electrons)
+  // against the detectors on columns the renderer draws with a real sensor's noise: Poisson shot
+  // noise of each pixel's signal and Gaussian read noise r of 2 e (shot-limited: shot fraction
+  // 0.96-1) and 20 e (0.2-1), the brightest pixel's signal A_e set so that A_e / sqrt(A_e + r^2)
+  // is the snr (10 .. 1000: A_e 104 .. 10^6 e). A full well of 2^42 e at 50 bits makes the
+  // quantisation step 1/256 e, out of it (and nothing clips): the model has no quantisation. (With
+  // 1 e steps, integer electrons, the 3-point fit on lines of 0.5-1 px at r = 2 e leaves up to 17 %
+  // less than the model: a neighbour of a few electrons rounded to 0 drops the column instead of
+  // feeding a near-zero logarithm to the fit.) The same cells, phases and statistics as the white
+  // case above; within 20 % (measured: 8.8 %, the 3-point fit at w = 0.5 px, snr 1000, r = 20 e,
+  // where the model's own Monte Carlo of 2048 columns is 6 % below a 200 000-column one; every
+  // other cell within 4.8 %). With the white model at the same snr (LTS_VALIDATION_WHITE=1: the
+  // shot fraction 0) 45 of the 216 cells fail, by up to 3.3 times (the 3-point fit at w = 0.7 px,
+  // snr 30, r = 2 e: 0.134 px against a rendered 0.040 px).
+  const PeakDetector dets[3] = {PeakDetector::centre_of_gravity, PeakDetector::gaussian_fit, PeakDetector::zero_crossing};
+  constexpr int kColumns = 3000;
+  const bool white = std::getenv("LTS_VALIDATION_WHITE") != nullptr;  // the check of the check: the white model
+  double worst = 0;
+  int failing = 0;
+  for (double read_e : {2.0, 20.0})
+    for (double snr : {10.0, 30.0, 100.0, 1000.0}) {
+      lts::sim::StripeCamera sensor;
+      sensor.full_well_e = std::ldexp(1.0, 42);
+      sensor.bit_depth = 50;
+      sensor.read_noise_e = read_e;
+      const double r2 = read_e * read_e;
+      const double a_e = 0.5 * (snr * snr + std::sqrt(snr * snr * snr * snr + 4 * snr * snr * r2));
+      const lts::calc::PeakNoise noise = white ? lts::calc::PeakNoise{snr, 0.0}
+                                               : lts::calc::peak_noise_from_electrons(a_e, std::sqrt(r2));
+      REQUIRE(std::abs(noise.snr / snr - 1) < 1e-12);
+      for (double width_px : {0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 10.0})
+        for (int d = 0; d < 3; ++d) {
+          const double s = width_px / 4;
+          const lts::calc::PeakOptions po = lts::calc::peak_options_for_line(s);
+          const int half = static_cast<int>(std::ceil(4 * s)) + 4;
+          const lts::sim::RowWindow w{40 - half, 2 * half + 1};
+          std::vector<double> col(static_cast<std::size_t>(w.count));
+          double se = 0;
+          int n = 0;
+          for (int t = 0; t < kColumns; ++t) {
+            lts::sim::ColumnProfile p;
+            p.sigma_px = s;
+            p.v_px = 40 + std::fmod(0.6180339887498949 * t, 1.0) - 0.5;
+            p.peak_e = a_e / (std::sqrt(2 * std::numbers::pi) * s * (2 * phi(0.5 / s) - 1));
+            lts::sim::render_column(p, sensor, w, 4242 + d, static_cast<std::uint64_t>(t), col);
+            if (const auto x = lts::calc::detect_peak(dets[d], col, po)) {
+              const double e = w.first + *x - p.v_px;
+              se += e * e;
+              ++n;
+            }
+          }
+          const double rendered = std::sqrt(se / n), model = lts::calc::peak_sigma_v_px(dets[d], width_px, noise);
+          CAPTURE(read_e);
+          CAPTURE(width_px);
+          CAPTURE(snr);
+          CAPTURE(noise.shot_fraction);
+          CAPTURE(lts::calc::to_string(dets[d]));
+          CAPTURE(rendered);
+          CAPTURE(model);
+          CAPTURE(n);
+          REQUIRE(n >= kColumns / 4);
+          CHECK(std::abs(model / rendered - 1) < 0.20);
+          worst = std::max(worst, std::abs(model / rendered - 1));
+          failing += std::abs(model / rendered - 1) >= 0.20;
+          if (std::getenv("LTS_PRINT_VALIDATION"))
+            std::printf("shot: r %4.1f e  width %4.1f px  snr %6.0f  f %.3f  %-5s  rendered %.5f  model %.5f  ratio %.3f  detected %d\n",
+                        read_e, width_px, snr, noise.shot_fraction, std::string(lts::calc::to_string(dets[d])).c_str(),
+                        rendered, model, model / rendered, n);
+        }
+    }
+  MESSAGE("worst |model / rendered - 1| = " << worst << ", cells at 20 % or more: " << failing);
+}

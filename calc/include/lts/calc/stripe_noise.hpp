@@ -64,10 +64,23 @@ inline constexpr double kMinLineWidthPx = 0.25;
 
 // The model of the detectors' error (DESIGN.md "Stripe noise from physics" derives it): a Gaussian
 // line of 1/e^2 full width w_px (sigma s = w / 4) integrated over unit pixels of fill factor 1 (as
-// sim::render_column), its centre at a sub-pixel phase phi from a pixel's centre; white noise of
-// standard deviation A / snr at every pixel, A the brightest pixel's signal with the line centred
-// on it, A = erf(1 / (2 sqrt(2) s)) times the line's integral; the detectors of peak_detect.hpp
-// with lts-sim's options (peak_options_for_line(s)).
+// sim::render_column), its centre at a sub-pixel phase phi from a pixel's centre; independent
+// noise at every pixel of variance (electrons) S_i + r^2, shot noise (Poisson) of the pixel's
+// signal S_i and read noise r (EMVA 1288 release 4.0, the linear camera model), the brightest
+// pixel's signal with the line centred on it A = erf(1 / (2 sqrt(2) s)) times the line's integral;
+// the detectors of peak_detect.hpp with lts-sim's options (peak_options_for_line(s)).
+//
+// The noise, in units of A: with snr = A / sqrt(A + r^2) (that pixel's) and the shot fraction
+// f = A / (A + r^2) (the shot noise's share of its variance), pixel i of signal I_i (I = S / A)
+// has variance (f I_i + 1 - f) / snr^2. f = 0 is white noise of A / snr at every pixel (what is
+// known when only an snr is given: the functions taking an snr alone); f = 1 pure shot noise.
+struct PeakNoise {
+  double snr = 0;            // the centred line's brightest pixel: A / its noise's sigma, > 0
+  double shot_fraction = 0;  // f = A / (A + r^2) in [0, 1]; 0: white noise
+};
+// From the brightest pixel's signal A (peak_e, > 0) and the read noise r (>= 0), electrons:
+// snr = A / sqrt(A + r^2), f = A / (A + r^2). Throws std::invalid_argument naming the input.
+PeakNoise peak_noise_from_electrons(double peak_e, double read_noise_e);
 
 // The detector's error without noise at the phase phi (px, in [-1/2, 1/2]): the detector run on
 // the noise-free pixel integrals, less phi (pixel locking, the S-curve; Fisher & Naidu 1996). NaN
@@ -84,6 +97,9 @@ double peak_bias_rms_px(PeakDetector d, double line_width_px);
 // table over the width built with the bias'. Valid while the noise is small against the pixels the
 // detector uses (not the 3-point fit on lines narrower than about 3 px at low snr).
 double peak_noise_sigma_px(PeakDetector d, double line_width_px, double snr);
+// The same under signal-dependent noise: sqrt of the phase average of sum_i (dx/dI_i)^2 (f I_i +
+// 1 - f) / snr^2 (a second table, sum_i (dx/dI_i)^2 I_i, built with the first).
+double peak_noise_sigma_px(PeakDetector d, double line_width_px, PeakNoise noise);
 
 // The widest line the 3-point fit's Monte Carlo table covers (2 sqrt 2 px, sigma 0.71 px).
 inline constexpr double kGaussFitTableMaxWidthPx = 2.0 * std::numbers::sqrt2;
@@ -101,9 +117,21 @@ inline constexpr double kGaussFitTableMaxWidthPx = 2.0 * std::numbers::sqrt2;
 // (the tables are built on a detector's first call, a few ms). Throws std::invalid_argument for
 // w <= 0 or snr <= 0 (naming them).
 double peak_sigma_v_px(PeakDetector d, double line_width_px, double snr);
-// peak_sigma_v_px at one detector and snr (a camera's, in the scan's physics noise), as a function
+// The same under the noise of PeakNoise: shot_fraction 0 is the function above (its tables, bit for
+// bit); above 0 the first order reads the shot table as well, and the Monte Carlo parts (the 3-point
+// fit below kGaussFitTableMaxWidthPx at every snr, every detector's ratio below snr 100) are run at
+// this noise itself, drawing what the renderer draws: Poisson electrons of mean A I_i (by inversion
+// below a mean of 32, else round(mean + sqrt(mean) z)) plus Gaussian read noise, clipped at 0. Those
+// tables, over the width alone, are built on a noise's first call (a few ms; kept for the last 64
+// noises asked, shared between threads) and read as the white ones. Validated against the
+// detectors on rendered columns with shot and read noise (tests/sim/test_stripe_validation.cpp).
+// Throws std::invalid_argument for w <= 0, snr <= 0 or a shot fraction outside [0, 1].
+double peak_sigma_v_px(PeakDetector d, double line_width_px, PeakNoise noise);
+// peak_sigma_v_px at one detector and noise (a camera's, in the scan's physics noise), as a function
 // of the width alone, for millions of points: the values at widths kMinLineWidthPx + k / 1024 px up
-// to kPeakCurveMaxWidthPx computed once (16 129 calls, about 0.6 ms; 129 kB), linearly interpolated
+// to kPeakCurveMaxWidthPx computed once (16 129 calls, about 0.4 ms; 129 kB; under shot noise
+// 10-13 ms CPU below snr 100, the noise's own Monte Carlo, 4 ms for the 3-point fit above and
+// 0.4 ms for the others), linearly interpolated
 // between them (a few ns a point against 25-38 ns a call); wider lines call peak_sigma_v_px. Fine
 // steps because the model is not smooth: the zero crossing's box filter steps with the width, and
 // the centre of gravity's bias at high snr ripples as pixels cross its threshold. Measured against
@@ -115,7 +143,8 @@ inline constexpr double kPeakCurveMaxWidthPx = 16.0;
 class PeakSigmaCurve {
  public:
   static constexpr double kStepsPerPx = 1024;
-  PeakSigmaCurve(PeakDetector d, double snr);
+  PeakSigmaCurve(PeakDetector d, double snr);  // white noise: PeakNoise{snr, 0}
+  PeakSigmaCurve(PeakDetector d, PeakNoise noise);
   double operator()(double line_width_px) const {
     const double x = (line_width_px - kMinLineWidthPx) * kStepsPerPx;
     if (!(x >= 0 && x < last_)) return outside(line_width_px);
@@ -127,7 +156,7 @@ class PeakSigmaCurve {
  private:
   double outside(double line_width_px) const;  // peak_sigma_v_px, or the floor's value
   PeakDetector detector_;
-  double snr_;
+  PeakNoise noise_;
   double last_ = 0;                 // the last node's index
   std::vector<double> sigma_v_px_;  // at kMinLineWidthPx + k / kStepsPerPx
 };
@@ -153,6 +182,9 @@ struct WellFillBudget {
   double fill = 0.5;
 };
 double snr_from_light_budget(const WellFillBudget& b);
+// The budget's noise for the peak detector: peak_noise_from_electrons(fill * full_well_e,
+// read_noise_e) (its snr is snr_from_light_budget's). Throws as snr_from_light_budget.
+PeakNoise peak_noise_from_light_budget(const WellFillBudget& b);
 
 // ---- Which limit binds ---------------------------------------------------------------------------
 // pixel: the height step of one pixel (or peak-mode step), ps_z; peak: the peak detector's
@@ -178,6 +210,7 @@ struct WorkingPointNoiseInputs {
   double speckle_contrast = 1.0;
   std::optional<double> line_width_mm;  // 1/e^2 full width at the working point
   double snr = 0;                       // > 0 when line_width_mm is given
+  double shot_fraction = 0;             // PeakNoise's: 0 white (an snr given), else the light budget's
   PeakDetector detector = PeakDetector::centre_of_gravity;
 };
 struct WorkingPointNoise {

@@ -131,6 +131,9 @@ struct PhysicsNoiseSpec {
   std::vector<std::pair<double, double>> line_width_vs_distance;  // the laser's table, when any
   struct PerCamera {
     double f_mm = 0, f_number = 0, snr = 0;
+    // the shot noise's share of the peak pixel's noise variance (calc::PeakNoise): the light
+    // budget's when the snr is, 0 (white noise) when [noise] snr gives it
+    double shot_fraction = 0;
   };
   std::vector<PerCamera> cameras;       // one per [[camera]], in order
 };
