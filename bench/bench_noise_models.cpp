@@ -26,7 +26,9 @@
 //        [--sigma-px 0.03] [--wavelength-nm 660] [--line-width-mm 0.1] [--f-number N] [--snr S]
 //        [--peak cog|gauss|zero] [--no-rendered] [--sigma-only]
 // --sigma-only: the plain scan and the scan with the physics sigma alone (the goal metric), then
-// the separate pass and the oracle.
+// the separate pass and the oracle. First, per camera, the build of its calc::PeakSigmaCurve (white
+// at its snr, and at its light budget's shot and read noise, first and cached). Without --snr the
+// physics model's peak detector sees the light budget's shot and read noise; --snr S makes it white.
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -139,6 +141,22 @@ int main(int argc, char** argv) {
   if (!sigma_only) models.push_back({"physics, peak detector alone (C = 0)", &physics_peak, false, true, {}, {}, 0, 0, {}});
   if (rendered)
     models.push_back({fmt::format("rendered stripe + {} peak detection", peak), &none, true, true, {}, {}, 0, 0, {}});
+  // The peak detector's curve per camera (calc::PeakSigmaCurve, built by each scan's physics sigma),
+  // CPU: the white curve at the camera's snr (the first time in the process with the detector's
+  // static tables), then at the camera's noise the first time (its shot-noise tables made) and
+  // again (those cached, as every later scan in the process finds them).
+  for (const auto& pc : physics.physics.cameras) {
+    const calc::PeakNoise pn{pc.snr, pc.shot_fraction};
+    const double c0 = bench::process_cpu_seconds();
+    { const calc::PeakSigmaCurve c(*detector, pc.snr); }
+    const double c1 = bench::process_cpu_seconds();
+    { const calc::PeakSigmaCurve c(*detector, pn); }
+    const double c2 = bench::process_cpu_seconds();
+    { const calc::PeakSigmaCurve c(*detector, pn); }
+    const double c3 = bench::process_cpu_seconds();
+    std::printf("PeakSigmaCurve %s, snr %.4g: white %.2f ms CPU; shot fraction %.4g: first %.2f ms, again %.2f ms\n",
+                peak.c_str(), pn.snr, 1e3 * (c1 - c0), pn.shot_fraction, 1e3 * (c2 - c1), 1e3 * (c3 - c2));
+  }
   std::vector<double> rendered_t;
   std::size_t frames = 0, points = 0;
   sim::ScanResult last;  // the physics model's last scan (its sigma the scan's)

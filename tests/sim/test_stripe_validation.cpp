@@ -252,8 +252,9 @@ TEST_CASE("peak detectors on rendered columns under shot and read noise: sigma_v
   // case above; within 20 % (measured: 8.8 %, the 3-point fit at w = 0.5 px, snr 1000, r = 20 e,
   // where the model's own Monte Carlo of 2048 columns is 6 % below a 200 000-column one; every
   // other cell within 4.8 %). With the white model at the same snr (LTS_VALIDATION_WHITE=1: the
-  // shot fraction 0) 45 of the 216 cells fail, by up to 3.3 times (the 3-point fit at w = 0.7 px,
-  // snr 30, r = 2 e: 0.134 px against a rendered 0.040 px).
+  // shot fraction 0) 45 of the 216 cells fail, by up to 4.2 times (the 3-point fit at w = 0.5 px,
+  // snr 1000, r = 20 e: 0.079 px against a rendered 0.019 px; at 0.7 px, snr 30, r = 2 e: 0.134
+  // against 0.040 px).
   const PeakDetector dets[3] = {PeakDetector::centre_of_gravity, PeakDetector::gaussian_fit, PeakDetector::zero_crossing};
   constexpr int kColumns = 3000;
   const bool white = std::getenv("LTS_VALIDATION_WHITE") != nullptr;  // the check of the check: the white model
