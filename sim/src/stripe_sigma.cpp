@@ -128,8 +128,9 @@ detail::PointSigma::PointSigma(const std::vector<CameraModel>& cameras, const La
     // sigma_z = C lambda / (2 pi sin u_obs sin theta) with sin u_obs = (f / N) / (2 dist)
     // (Dorsch et al. 1994; calc::speckle_sigma_z_mm, calc::speckle_sin_u_obs)
     const CameraModel& cam = cameras[c];
-    pcs_.push_back({cam.T_cam_from_rig * laser.origin_rig, cam.T_cam_from_rig.linear() * e_rig, ph.speckle_contrast * ph.wavelength_used_nm * 1e-6 / (M_PI * pupil),
-                    0.25 * pupil * pupil, calc::PeakSigmaCurve(detector, pc.snr),  // checks the snr
+    pcs_.push_back({cam.T_cam_from_rig * laser.origin_rig, cam.T_cam_from_rig.linear() * e_rig,
+                    ph.speckle_contrast * ph.wavelength_used_nm * 1e-6 / (M_PI * pupil), 0.25 * pupil * pupil,
+                    calc::PeakSigmaCurve(detector, calc::PeakNoise{pc.snr, pc.shot_fraction}),  // checks them
                     !cam.K.distortion.is_zero() || cam.K.tilt.on});
   }
   width_table_ = !ph.line_width_vs_distance.empty();
