@@ -339,7 +339,7 @@ void define_request_options(CLI::App& app, Options& o) {
       ->check(CLI::IsMember({"single", "dual"}));
   app.add_option("--cameras", o.cameras, "camera IDs to consider, comma separated (default: all)");
   app.add_option("--lenses", o.lenses, "lens IDs to consider, comma separated (default: all)");
-  app.add_option("--laser", o.laser, "laser ID (default: the catalogue's widest fan)");
+  app.add_option("--laser", o.laser, "laser ID for every design (default: each design's from the catalogue: noise within pz, then the objective)");
   app.add_option("--axis", o.axis, "linear axis ID (default: each linear/conveyor axis, the best per pair)");
   app.add_option("--orient", o.orient, "part on the table: auto (narrower side along the laser line) | as-is | rotate")
       ->check(CLI::IsMember({"auto", "as-is", "rotate"}));

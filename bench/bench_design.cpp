@@ -3,6 +3,9 @@
 //   bench_design grid PART PZ CAMERA:LENS...   NLopt against a dense grid search on a few pairs:
 //       the cycle time each finds (both verified at full fidelity) and the simulations each used
 //   bench_design main PART PZ [RIG]            the whole lts-design job, wall time
+//   bench_design lasers PART PZ                the closed-form sizing of every pair: one laser against
+//       choose_laser over every catalogue laser (each with every axis), microseconds per pair
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
@@ -237,6 +240,40 @@ int main_job(const std::string& part, double pz, const std::string& rig) {
 
 }  // namespace
 
+// The size stage's closed form with one laser (the widest fan, the default before lasers were
+// chosen) against choose_laser over the catalogue's lasers: the same pairs and axes, median of 5.
+int lasers(const std::string& part, double pz) {
+  Setup s;
+  setup(s, part, pz);
+  const auto& dev = catalog::Catalog::builtin();
+  const optimize::Enumeration en = optimize::enumerate_pairs(dev, s.q);
+  const optimize::Devices all = optimize::resolve_devices(dev, s.q);
+  auto median_s = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
+  std::vector<double> one, every;
+  int sized_one = 0, sized_every = 0;
+  for (int rep = 0; rep < 5; ++rep) {
+    auto t = clk::now();
+    sized_one = 0;
+    for (const optimize::Pair& p : en.pairs)
+      sized_one += optimize::choose_laser(p, {s.laser}, all.axes, s.part, s.q).has_value();
+    one.push_back(since(t));
+    t = clk::now();
+    sized_every = 0;
+    for (const optimize::Pair& p : en.pairs)
+      sized_every += optimize::choose_laser(p, all.lasers, all.axes, s.part, s.q).has_value();
+    every.push_back(since(t));
+  }
+  const double n = static_cast<double>(en.pairs.size());
+  fmt::print("pairs {}, axes {}, lasers {}; sized: {} with one laser, {} with the choice\n", en.pairs.size(),
+             all.axes.size(), all.lasers.size(), sized_one, sized_every);
+  fmt::print("one laser   {:.2f} ms ({:.2f} us a pair)\n", 1e3 * median_s(one), 1e6 * median_s(one) / n);
+  fmt::print("choose      {:.2f} ms ({:.2f} us a pair)\n", 1e3 * median_s(every), 1e6 * median_s(every) / n);
+  return 0;
+}
+
 int main(int argc, char** argv) {
   try {
     const std::string mode = argc > 1 ? argv[1] : "";
@@ -253,8 +290,10 @@ int main(int argc, char** argv) {
       return grid(argv[2], std::stod(argv[3]), pairs, n);
     }
     if (mode == "main" && argc >= 4) return main_job(argv[2], std::stod(argv[3]), argc > 4 ? argv[4] : "single");
+    if (mode == "lasers" && argc == 4) return lasers(argv[2], std::stod(argv[3]));
     std::fprintf(stderr,
-                 "usage: bench_design profile PART PZ CAMERA LENS | grid PART PZ CAMERA:LENS... | main PART PZ [single|dual]\n");
+                 "usage: bench_design profile PART PZ CAMERA LENS | grid PART PZ CAMERA:LENS... | main PART PZ [single|dual] | "
+                 "lasers PART PZ\n");
     return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_design: %s\n", e.what());

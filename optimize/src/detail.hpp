@@ -137,13 +137,62 @@ Candidate refine_pair(const Pair& pair, const Sizing& sizing, const catalog::Axi
 // The speed-accuracy front: marks on_front the points no other beats in both ps_z and cycle time.
 void mark_pareto_front(std::vector<ParetoPoint>& points);
 
-// The devices that do not depend on the pair: the request's laser (or the catalogue's widest
-// fan) and axes (the request's, or every linear/conveyor axis; {nullptr} when the catalogue has
-// none: speed unlimited). Throws RequestError for an unknown or unsuitable ID.
+// The devices that do not depend on the pair: the laser candidates (the request's --laser alone,
+// else every catalogue laser, each pair then fitted with the one choose_laser picks; {nullptr}
+// when the catalogue has none: no light budget, 660 nm) and axes (the request's, or every
+// linear/conveyor axis; {nullptr} when the catalogue has none: speed unlimited). Throws
+// RequestError for an unknown or unsuitable ID.
 struct Devices {
-  const catalog::Laser* laser = nullptr;
+  std::vector<const catalog::Laser*> lasers;
   std::vector<const catalog::Axis*> axes;
 };
 Devices resolve_devices(const catalog::Catalog& devices, const DesignRequest& request);
+
+// The pair as it sees a laser: a colour camera samples the line on the Bayer channel of the
+// laser's wavelength (calc::line_pitch; 660 nm without a laser), a mono camera every pixel.
+Pair with_laser(Pair pair, const catalog::Laser* laser);
+
+// The price of a design's devices: camera + lens (x cameras) + laser + axis; empty when the
+// camera's or the lens' price is unknown (an unpriced laser or axis adds nothing).
+std::optional<double> price_of(const Pair& pair, int cameras, const catalog::Laser* laser, const catalog::Axis* axis);
+
+// The objective's order of two designs: cycle time, or price (unknown prices last) then cycle time.
+bool objective_before(Objective o, double t1, std::optional<double> p1, double t2, std::optional<double> p2);
+
+// What the ranking orders a design by (ranks_before): the binding sigma_z of its stripe (the
+// larger of speckle and peak), its cycle time and its price.
+struct RankFigures {
+  double sigma_z_mm = 0;
+  double cycle_time_s = 0;
+  std::optional<double> price_eur;
+};
+bool ranks_before(const RankFigures& a, const RankFigures& b, const DesignRequest& request);
+
+// A pair sized with one laser and its best axis (the objective's order over the axes), with that
+// design's stripe figures at the sized working point (stripe_figures with the estimate's ps_z).
+struct Sized {
+  Pair pair;                                 // with_laser(pair, laser)
+  Sizing sizing;
+  const catalog::Laser* laser = nullptr;
+  const catalog::Axis* axis = nullptr;
+  std::optional<double> price;
+  calc::WorkingPointNoise stripe;
+  RankFigures figures() const { return {stripe.sigma_z_mm, sizing.estimate.cycle_time_s, price}; }
+};
+
+// The laser a station builder fits to a pair (DESIGN.md "Choosing the laser"): the pair is sized
+// with each candidate laser in turn (size_pair places each laser so that its own fan covers the
+// part, at its own focus distance or higher, and takes the light budget of its own power, so every
+// candidate's geometry, exposure and frame rate are its own, not the first laser's), with each of
+// the axes (the objective's best kept); of the lasers whose sizing succeeds and whose line at the
+// laser's height has a finite positive width, the one that ranks first by the ranking's own order
+// (ranks_before on the closed-form figures: noise within pz first, then the objective; above pz
+// the least noise), ties to the least sigma_z, then to the catalogue's order. first_axis: each
+// laser with the first axis that works, not the best (the speed-accuracy front's shortcut).
+// Empty when no laser and axis size the pair; then *failed (if given) is the failure with the
+// least miss (of one laser, its last axis' failure, as the sizing reports it).
+std::optional<Sized> choose_laser(const Pair& pair, const std::vector<const catalog::Laser*>& lasers,
+                                  const std::vector<const catalog::Axis*>& axes, const PartInfo& part,
+                                  const DesignRequest& request, Sizing* failed = nullptr, bool first_axis = false);
 
 }  // namespace lts::optimize

@@ -62,13 +62,15 @@ Devices resolve_devices(const catalog::Catalog& devices, const DesignRequest& q)
   Devices d;
   if (!q.laser_id.empty()) {
     try {
-      d.laser = &devices.laser(q.laser_id);
+      d.lasers.push_back(&devices.laser(q.laser_id));
     } catch (const catalog::UnknownIdError& e) {
       throw RequestError(std::string("--laser: ") + e.what());
     }
   } else {
-    for (const auto& l : devices.lasers())
-      if (!d.laser || l.fan_deg > d.laser->fan_deg) d.laser = &l;
+    // Every catalogue laser is a candidate; choose_laser fits one to each pair (DESIGN.md
+    // "Choosing the laser").
+    for (const auto& l : devices.lasers()) d.lasers.push_back(&l);
+    if (d.lasers.empty()) d.lasers.push_back(nullptr);  // no laser in the catalogue: no light budget
   }
   if (!q.axis_id.empty()) {
     try {

@@ -1,10 +1,11 @@
 // The whole lts-design job, run_design, as a pipeline of named stages. See design.hpp.
 //
 //   check      DesignRequest::check(devices): the request's values and IDs (request.cpp)
-//   devices    resolve_devices: the laser and the axes, the same for every pair (request.cpp)
+//   devices    resolve_devices: the laser candidates and the axes (request.cpp)
 //   enumerate  enumerate_pairs: camera x lens pairs that fit (sizing.cpp)
 //   build      the part on the table, its BVH and coverage target (one Simulator for every scan)
-//   size       size_pair per pair and axis, the best axis kept; estimate order, per-camera first
+//   size       choose_laser per pair: size_pair per laser and axis, the pair's laser and its best
+//              axis kept (laser.cpp); estimate order, per-camera first
 //   screen     one cheap simulation per promising pair, both sides of the laser (choose_side)
 //   refine     NLopt on the pairs the screen passed, each verified at full fidelity (refine_pair)
 //   fill       closed-form designs verified until --top are feasible
@@ -29,38 +30,11 @@
 namespace lts::optimize {
 namespace {
 
-std::optional<double> price_of(const Pair& p, int cameras, const catalog::Laser* laser,
-                               const catalog::Axis* axis) {
-  if (!p.camera->price_eur || !p.lens->price_eur) return std::nullopt;
-  double eur = cameras * (*p.camera->price_eur + *p.lens->price_eur);
-  if (laser && laser->price_eur) eur += *laser->price_eur;
-  if (axis && axis->price_eur) eur += *axis->price_eur;
-  return eur;
-}
-
-// Objective order: cycle time, or price (unknown prices last) then cycle time.
-bool better(Objective o, double t1, std::optional<double> p1, double t2, std::optional<double> p2) {
-  if (o == Objective::price) {
-    const double a = p1.value_or(std::numeric_limits<double>::infinity());
-    const double b = p2.value_or(std::numeric_limits<double>::infinity());
-    if (a != b) return a < b;
-  }
-  return t1 < t2;
-}
-
 std::string fmt_mm(double v) { return fmt::format("{:.4g}", v); }
 
 double seconds_since(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
 }
-
-// A pair sized with its best axis.
-struct Sized {
-  Pair pair;
-  Sizing sizing;
-  const catalog::Axis* axis = nullptr;
-  std::optional<double> price;
-};
 
 // What the stages share.
 struct Job {
@@ -100,9 +74,10 @@ struct Job {
     return k;
   }
   void account(Candidate&& c, const Sized& sz, bool refined) {
-    c.price_eur = price_of(c.pair, c.design.cameras, devices.laser, sz.axis);
+    // The design's own laser (choose_laser) in its price and its stripe.
+    c.price_eur = price_of(c.pair, c.design.cameras, sz.laser, sz.axis);
     // The stripe's noise beside ps_z; --sigma-z drops a design whose binding sigma exceeds it.
-    c.stripe = stripe_figures(c.pair, c.design, devices.laser, c.verified ? c.verified->ps_z_mm : c.estimate.ps_z_mm, q,
+    c.stripe = stripe_figures(c.pair, c.design, sz.laser, c.verified ? c.verified->ps_z_mm : c.estimate.ps_z_mm, q,
                               part());
     if (c.feasible && q.sigma_z_mm && !sim::within_max(c.stripe.sigma_z_mm, *q.sigma_z_mm)) {
       c.feasible = false;
@@ -132,28 +107,17 @@ std::unique_ptr<sim::Simulator> build(const sim::Mesh& part_cad, const DesignReq
   return simulator;
 }
 
-// size: every pair in closed form with its best axis; the dropped ones counted by reason and the
-// nearest of them kept; then estimate order, each camera's best per_camera pairs first (so the
-// screen and refinement look at as many models as they can).
+// size: every pair in closed form with its laser (choose_laser: each candidate laser sized, the
+// one the ranking's order puts first kept) and that laser's best axis; the dropped ones counted by
+// reason and the nearest of them kept; then estimate order, each camera's best per_camera pairs
+// first (so the screen and refinement look at as many models as they can).
 void size_all(Job& job) {
   const DesignRequest& q = job.q;
   job.dropped_sizings.reserve(job.en.pairs.size());
   for (const Pair& p : job.en.pairs) {
-    std::optional<Sized> best;
     Sizing last;
-    for (const catalog::Axis* a : job.devices.axes) {
-      Sizing s = size_pair(p, job.devices.laser, a, job.part(), q);
-      if (!s.design) {
-        last = s;
-        continue;
-      }
-      Sized cand{p, s, a, price_of(p, s.design->cameras, job.devices.laser, a)};
-      if (!best || better(q.objective, cand.sizing.estimate.cycle_time_s, cand.price,
-                          best->sizing.estimate.cycle_time_s, best->price))
-        best = cand;
-    }
-    if (best) {
-      job.sized.push_back(*best);
+    if (std::optional<Sized> best = choose_laser(p, job.devices.lasers, job.devices.axes, job.part(), q, &last)) {
+      job.sized.push_back(std::move(*best));
     } else {
       ++job.report.dropped[last.reason];
       job.dropped_sizings.push_back(last);
@@ -165,7 +129,11 @@ void size_all(Job& job) {
     if (s.miss > 0 && (!job.nearest || s.miss < job.nearest->miss)) job.nearest = &s;
   job.report.pairs_sized = static_cast<int>(job.sized.size());
   std::stable_sort(job.sized.begin(), job.sized.end(), [&](const Sized& a, const Sized& b) {
-    return better(q.objective, a.sizing.estimate.cycle_time_s, a.price, b.sizing.estimate.cycle_time_s, b.price);
+    if (objective_before(q.objective, a.sizing.estimate.cycle_time_s, a.price, b.sizing.estimate.cycle_time_s, b.price))
+      return true;
+    if (objective_before(q.objective, b.sizing.estimate.cycle_time_s, b.price, a.sizing.estimate.cycle_time_s, a.price))
+      return false;
+    return a.stripe.sigma_z_mm < b.stripe.sigma_z_mm;  // equally fast (e.g. both at the axis' speed): the quieter first
   });
   if (q.per_camera > 0) {
     std::map<std::string, int> seen;
@@ -272,12 +240,12 @@ void front(Job& job) {
     DesignRequest qk = q;
     qk.pz_mm = q.pz_mm * k;
     for (const Pair& p : job.en.pairs) {
-      for (const catalog::Axis* a : job.devices.axes) {
-        const Sizing s = size_pair(p, job.devices.laser, a, job.part(), qk);
-        if (!s.design) continue;
-        report.pareto.push_back({p.label(), qk.pz_mm, s.estimate.ps_z_mm, s.estimate.cycle_time_s, false, false});
-        break;  // one axis per pair is enough for the front's shape
-      }
+      // each pair with its laser at this pz, and the first axis that works with it (one axis per
+      // pair is enough for the front's shape)
+      const std::optional<Sized> s = choose_laser(p, job.devices.lasers, job.devices.axes, job.part(), qk, nullptr, true);
+      if (!s) continue;
+      report.pareto.push_back(
+          {p.label(), qk.pz_mm, s->sizing.estimate.ps_z_mm, s->sizing.estimate.cycle_time_s, false, false});
     }
   }
   for (const Candidate& c : report.ranked)
@@ -363,15 +331,9 @@ DesignReport run_design(const sim::Mesh& part_cad, const catalog::Catalog& devic
   const auto t0 = std::chrono::steady_clock::now();
   DesignReport report;
   const Devices resolved = resolve_devices(devices, q);
-  Enumeration en = enumerate_pairs(devices, q);
-  // A colour camera sees the line through the Bayer channel of the laser's wavelength.
-  for (Pair& p : en.pairs) {
-    const calc::LinePitch lp = calc::line_pitch(p.camera->colour != catalog::Colour::mono,
-                                                resolved.laser ? resolved.laser->wavelength_nm
-                                                               : calc::kDefaultLaserWavelengthNm);
-    p.line_pitch_u_px = lp.u_px;
-    p.line_pitch_v_px = lp.v_px;
-  }
+  // A colour camera sees the line through the Bayer channel of the laser's wavelength: each pair
+  // gets its line pitch from each candidate laser when it is sized (choose_laser, with_laser).
+  const Enumeration en = enumerate_pairs(devices, q);
   report.dropped = en.dropped;
   report.filtered = en.filtered;
   report.pairs_considered = static_cast<int>(en.pairs.size());
@@ -404,10 +366,8 @@ bool noise_above_pz(const Candidate& c, const DesignRequest& q) {
 }
 
 bool ranks_before(const Candidate& a, const Candidate& b, const DesignRequest& q) {
-  const bool na = noise_above_pz(a, q), nb = noise_above_pz(b, q);
-  if (na != nb) return nb;
-  if (na && a.stripe.sigma_z_mm != b.stripe.sigma_z_mm) return a.stripe.sigma_z_mm < b.stripe.sigma_z_mm;
-  return better(q.objective, cycle(a), a.price_eur, cycle(b), b.price_eur);
+  return ranks_before(RankFigures{a.stripe.sigma_z_mm, cycle(a), a.price_eur},
+                      RankFigures{b.stripe.sigma_z_mm, cycle(b), b.price_eur}, q);
 }
 
 }  // namespace lts::optimize

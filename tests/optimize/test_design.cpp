@@ -304,8 +304,9 @@ TEST_CASE("lts-design: exit 3 with the binding constraint and nearest miss for a
 
 TEST_CASE("lts-design: a note names the noise when no ranked design measures to pz in noise") {
   // The plate's pair at pz 0.05 (ps_z 0.0485 mm): at its own aperture the speckle sigma_z is
-  // 0.0042 mm and nothing is noted; at F22 it is 0.0527 mm, above pz (Dorsch et al. 1994,
-  // lambda / (2 pi sin u sin beta), sin u = (f / N) / 2d), and the note says so.
+  // 0.0042 mm and nothing is noted; at F22 with the 660 nm widest-fan laser it is 0.0527 mm, above
+  // pz (Dorsch et al. 1994, lambda / (2 pi sin u sin beta), sin u = (f / N) / 2d), and the note says
+  // so; left to choose its laser, lts-design takes a blue one within pz and notes nothing.
   const fs::path exe = fs::path(LTS_BINARY_DIR) / "bin/lts-design";
   const fs::path out = fs::temp_directory_path() / ("lts_design_note." + std::to_string(::getpid()) + ".txt");
   auto run = [&](const std::string& extra) {
@@ -319,7 +320,8 @@ TEST_CASE("lts-design: a note names the noise when no ranked design measures to 
     return ss.str();
   };
   CHECK(run("").find("note:") == std::string::npos);
-  const std::string f22 = run("--f-number 22");
+  CHECK(run("--f-number 22").find("note:") == std::string::npos);
+  const std::string f22 = run("--f-number 22 --laser prophotonix-3dpro-660-130-60");
   CAPTURE(f22);
   CHECK(f22.find("note: no ranked design measures to pz 0.05 mm in noise; #1's speckle sigma_z is 0.0527 mm (1.1 x pz)") !=
         std::string::npos);
@@ -517,4 +519,201 @@ TEST_CASE("rolling_skew_mm: speed x row_time x ROI rows for a rolling camera, 0 
   const optimize::Pair gp{&dev.camera("ids-ui-3160cp-m-gl"), &dev.lens("kowa-lm16jc10m")};
   REQUIRE(gp.camera->shutter == catalog::Shutter::global);
   CHECK(optimize::rolling_skew_mm(d, gp) == 0.0);
+}
+
+// ---- The laser of each design (DESIGN.md "Choosing the laser") ----------------------------------
+
+namespace {
+
+// The stripe figures of the plate's pair with one catalogue laser, by hand (DESIGN.md "Stripe noise
+// from physics"), at the geometry size_pair gives it: the laser hung where its fan covers 1.1 x
+// the part's width at the lowest target surface, or at its focus distance, or 50 mm above the
+// part's top, whichever is highest; its line width there; speckle lambda / (2 pi sin u sin beta)
+// with sin u = (f / N) / 2d (Dorsch et al. 1994); the centre of gravity's sigma_v at the width seen,
+// w cos beta / ps_v with ps_v = pixel (d - f) / f, and the light budget's snr S / sqrt(S + r^2),
+// S = 0.5 full well (calc::peak_sigma_v_px: its model is validated in tests/calc and tests/sim);
+// peak sigma_z = sigma_v ps_v / sin beta; the noise the larger of the two.
+struct HandLaser {
+  const catalog::Laser* laser = nullptr;
+  double laser_height_mm = 0, speckle_mm = 0, peak_mm = 0, noise_mm = 0, cycle_s = 0;
+};
+HandLaser hand_laser(const catalog::Laser& l, const optimize::Pair& pair, const optimize::PartInfo& part,
+                     const optimize::DesignRequest& q) {
+  const optimize::Sizing s = optimize::size_pair(pair, &l, nullptr, part, q);
+  REQUIRE(s.design);
+  HandLaser h;
+  h.laser = &l;
+  const double wz = part.working_point_mm.z();
+  h.laser_height_mm = std::max({0.55 * part.width_x_mm / std::tan(0.5 * l.fan_deg * M_PI / 180) + (wz - part.target_z_min_mm),
+                                l.working_distance_mm, part.table_bounds.max().z() - wz + 50});
+  CHECK(s.design->laser_height_mm == doctest::Approx(h.laser_height_mm).epsilon(1e-12).scale(0));
+  const double d = s.design->standoff_mm, beta = s.design->tilt_deg * M_PI / 180, f = pair.lens->f_mm;
+  const double n = *q.f_number;
+  const double sin_u = (f / n) / (2 * d);
+  h.speckle_mm = l.wavelength_nm * 1e-6 / (2 * M_PI * sin_u * std::sin(beta));
+  const double w = calc::line_width_at_mm(l.line_width_mm, l.line_width_vs_distance, h.laser_height_mm);
+  const double ps_v = pair.camera->pixel_um * 1e-3 * (d - f) / f;
+  const double w_px = std::max(calc::kMinLineWidthPx, w * std::cos(beta) / ps_v);
+  const double well = 0.5 * pair.camera->full_well_e.value_or(10000), read = pair.camera->read_noise_e.value_or(10);
+  const double snr = well / std::sqrt(well + read * read);
+  h.peak_mm = calc::peak_sigma_v_px(calc::PeakDetector::centre_of_gravity, w_px, snr) * ps_v / std::sin(beta);
+  h.noise_mm = std::max(h.speckle_mm, h.peak_mm);
+  h.cycle_s = s.estimate.cycle_time_s;  // the objective: the sizing's (the laser's light budget)
+  return h;
+}
+
+}  // namespace
+
+// The plate's pair at pz 0.05 and F22 (a deep depth of field asked for): with the 660 nm lasers the
+// speckle sigma_z at the sized design exceeds pz (0.0518 mm; with the widest-fan laser, the default
+// before lasers were chosen, 0.0527 mm at the refined design); a 405 or 450 nm laser leaves
+// 405 / 660 or 450 / 660 of it, within pz. choose_laser must pick, of the lasers within pz, the
+// fastest (the light budget at F22 makes the cycle time differ: 0.28 s with the 100 mW 450 nm
+// laser, 1.34 s with the 40 mW 405 nm one), then the quietest, as the hand calculation orders them.
+TEST_CASE("choose_laser: a shorter wavelength brings the plate's F22 design within pz, the pick as by hand") {
+  const auto& dev = catalog::Catalog::builtin();
+  optimize::DesignRequest q = plate_request(0.05);
+  q.f_number = 22;
+  const PlacedPart placed(plate(), q, 1);
+  const optimize::Pair pair{&dev.camera("ids-ui-3160cp-m-gl"), &dev.lens("kowa-lm16jc10m")};
+  const optimize::Devices devices = optimize::resolve_devices(dev, q);
+  REQUIRE(devices.lasers.size() == dev.lasers().size());
+  std::vector<HandLaser> hand;
+  for (const auto& l : dev.lasers()) hand.push_back(hand_laser(l, pair, placed.part, q));
+  for (const HandLaser& h : hand)
+    MESSAGE(h.laser->id << ": speckle " << h.speckle_mm << " peak " << h.peak_mm << " cycle " << h.cycle_s);
+  // The builder's order, written out: within pz the least cycle time, then the least noise; if no
+  // laser is within pz, the least noise.
+  const HandLaser* want = nullptr;
+  for (const HandLaser& h : hand) {
+    if (!sim::within_max(h.noise_mm, q.pz_mm)) continue;
+    if (!want || h.cycle_s < want->cycle_s || (h.cycle_s == want->cycle_s && h.noise_mm < want->noise_mm)) want = &h;
+  }
+  REQUIRE(want);  // the scenario: some laser is within pz ...
+  CHECK(want->laser->wavelength_nm < 500);  // ... a blue one
+  const HandLaser& widest = *std::max_element(hand.begin(), hand.end(), [](const HandLaser& a, const HandLaser& b) {
+    return a.laser->fan_deg < b.laser->fan_deg;
+  });
+  CHECK_FALSE(sim::within_max(widest.noise_mm, q.pz_mm));  // ... and the widest fan's is not
+  CHECK(widest.speckle_mm == doctest::Approx(0.0518).epsilon(1e-3).scale(0));  // at the sized design
+
+  const std::optional<optimize::Sized> got = optimize::choose_laser(pair, devices.lasers, {nullptr}, placed.part, q);
+  REQUIRE(got);
+  CHECK(got->laser->id == want->laser->id);
+  CHECK(got->sizing.design->laser_id == want->laser->id);
+  CHECK(got->sizing.design->laser_wavelength_nm == want->laser->wavelength_nm);
+  CHECK(got->stripe.sigma_z_mm == doctest::Approx(want->noise_mm).epsilon(1e-9).scale(0));
+  REQUIRE(got->stripe.speckle_sigma_z_mm);
+  CHECK(*got->stripe.speckle_sigma_z_mm == doctest::Approx(want->speckle_mm).epsilon(1e-9).scale(0));
+
+  // Within pz before faster: of the two Coherent lasers, the 660 nm one is faster (its 50 mW and
+  // 30 deg fan against 40 mW over 45 deg) but above pz; the 405 nm one within it is chosen.
+  const HandLaser& red = hand[0];
+  const HandLaser& blue = hand[1];
+  REQUIRE(red.laser->id == "coherent-stingray-660-50-30");
+  REQUIRE(blue.laser->id == "coherent-stingray-405-40-45");
+  REQUIRE(red.cycle_s < blue.cycle_s);
+  REQUIRE_FALSE(sim::within_max(red.noise_mm, q.pz_mm));
+  REQUIRE(sim::within_max(blue.noise_mm, q.pz_mm));
+  const std::optional<optimize::Sized> pick2 =
+      optimize::choose_laser(pair, {red.laser, blue.laser}, {nullptr}, placed.part, q);
+  REQUIRE(pick2);
+  CHECK(pick2->laser == blue.laser);
+
+  // Every laser above pz (F40: speckle 40 / 22 of the above, 0.058 mm at 405 nm): the quietest,
+  // whatever its speed.
+  optimize::DesignRequest tight = q;
+  tight.f_number = 40;
+  std::vector<HandLaser> hand_tight;
+  for (const auto& l : dev.lasers()) hand_tight.push_back(hand_laser(l, pair, placed.part, tight));
+  const HandLaser* quietest = nullptr;
+  for (const HandLaser& h : hand_tight) {
+    CHECK_FALSE(sim::within_max(h.noise_mm, tight.pz_mm));
+    if (!quietest || h.noise_mm < quietest->noise_mm) quietest = &h;
+  }
+  const std::optional<optimize::Sized> got_tight =
+      optimize::choose_laser(pair, devices.lasers, {nullptr}, placed.part, tight);
+  REQUIRE(got_tight);
+  CHECK(got_tight->laser->id == quietest->laser->id);
+  CHECK(got_tight->stripe.sigma_z_mm == doctest::Approx(quietest->noise_mm).epsilon(1e-9).scale(0));
+}
+
+// End to end: lts-design's plate design at F22 gets a laser within pz, its stripe figures and scene
+// are that laser's; --laser forces the widest-fan 660 nm laser back, whose noise is above pz.
+TEST_CASE("run_design: each design's own laser in its stripe, scene and price, and --laser forces one") {
+  const auto& dev = catalog::Catalog::builtin();
+  optimize::DesignRequest q = plate_request(0.05);
+  q.f_number = 22;
+  const optimize::DesignReport r = optimize::run_design(plate(), dev, q);
+  REQUIRE(r.ranked.size() == 1);
+  const optimize::Candidate& c = r.ranked[0];
+  REQUIRE_FALSE(c.design.laser_id.empty());
+  const catalog::Laser& laser = dev.laser(c.design.laser_id);
+  CHECK(laser.wavelength_nm < 500);
+  CHECK(c.design.laser_wavelength_nm == laser.wavelength_nm);
+  CHECK(c.design.laser_fan_deg == laser.fan_deg);
+  CHECK_FALSE(optimize::noise_above_pz(c, q));
+  const calc::WorkingPointNoise own = optimize::stripe_figures(c.pair, c.design, &laser, c.verified->ps_z_mm, q, r.part);
+  CHECK(c.stripe.sigma_z_mm == own.sigma_z_mm);
+  const sim::Scene scene = optimize::make_scene(c.design, c.pair, r.part, q, "plate.obj");
+  CHECK(scene.laser.catalog_id == laser.id);
+  CHECK(scene.laser.wavelength_nm == laser.wavelength_nm);
+
+  q.laser_id = "prophotonix-3dpro-660-130-60";
+  const optimize::Devices forced = optimize::resolve_devices(dev, q);
+  REQUIRE(forced.lasers.size() == 1);
+  CHECK(forced.lasers[0]->id == q.laser_id);
+  const optimize::DesignReport rf = optimize::run_design(plate(), dev, q);
+  REQUIRE(rf.ranked.size() == 1);
+  CHECK(rf.ranked[0].design.laser_id == q.laser_id);
+  CHECK(optimize::noise_above_pz(rf.ranked[0], q));
+  REQUIRE(rf.ranked[0].stripe.speckle_sigma_z_mm);
+  CHECK(*rf.ranked[0].stripe.speckle_sigma_z_mm == doctest::Approx(0.0527).epsilon(2e-3).scale(0));
+}
+
+// A colour camera sees each candidate laser through that laser's Bayer channel (calc::line_pitch:
+// red or blue 2 x 2 pixels, green 1 x 2); the price counts the design's own laser.
+TEST_CASE("choose_laser: a colour camera's line pitch and the price follow the laser") {
+  const auto& dev = catalog::Catalog::builtin();
+  catalog::Laser green = dev.laser("coherent-stingray-660-50-30");
+  green.id = "test-green-520";
+  green.wavelength_nm = 520;
+  green.price_eur = 900;
+  const catalog::Laser& red = dev.laser("coherent-stingray-660-50-30");
+  const catalog::Laser& blue = dev.laser("coherent-stingray-405-40-45");
+  catalog::Camera cam = dev.camera("basler-daa3840-45uc");
+  REQUIRE(cam.colour != catalog::Colour::mono);
+  cam.price_eur = 500;
+  catalog::Lens lens = dev.lens("computar-m5018-mp2");
+  lens.price_eur = 300;
+  const optimize::Pair pair{&cam, &lens};
+  struct Want { const catalog::Laser* laser; int u, v; };
+  for (const Want& w : {Want{&red, 2, 2}, Want{&blue, 2, 2}, Want{&green, 1, 2}}) {
+    const optimize::Pair p = optimize::with_laser(pair, w.laser);
+    CHECK(p.line_pitch_u_px == w.u);
+    CHECK(p.line_pitch_v_px == w.v);
+  }
+  const optimize::Pair mono = optimize::with_laser({&dev.camera("ids-ui-3160cp-m-gl"), &lens}, &blue);
+  CHECK(mono.line_pitch_u_px == 1);
+  CHECK(mono.line_pitch_v_px == 1);
+
+  optimize::DesignRequest q;
+  q.pz_mm = 0.1;
+  const PlacedPart placed(plate(), q, 1);
+  for (const catalog::Laser* l : std::vector<const catalog::Laser*>{&red, &green}) {
+    const std::optional<optimize::Sized> s = optimize::choose_laser(pair, {l}, {nullptr}, placed.part, q);
+    REQUIRE(s);
+    CHECK(s->laser == l);
+    CHECK(s->pair.line_pitch_u_px == (l == &green ? 1 : 2));
+    CHECK(s->pair.line_pitch_v_px == 2);
+    // ps_x: the pixel footprint at the standoff times the channel's column pitch (paper eq. 16)
+    const double d = s->sizing.design->standoff_mm, f = lens.f_mm;
+    const double ps_x = cam.sensor_w_mm() / cam.hres * (d - f) / f * (l == &green ? 1 : 2);
+    CHECK(s->sizing.estimate.ps_x_mm == doctest::Approx(ps_x).epsilon(1e-12).scale(0));
+    REQUIRE(s->price);
+    CHECK(*s->price == doctest::Approx(500 + 300 + l->price_eur.value_or(0)).epsilon(1e-12));
+  }
+  const std::optional<double> two = optimize::price_of(pair, 2, &green, nullptr);
+  REQUIRE(two);
+  CHECK(*two == doctest::Approx(2 * (500 + 300) + 900).epsilon(1e-12));
 }

@@ -88,7 +88,9 @@ struct DesignRequest {
   Rig rig = Rig::single;
   std::vector<std::string> camera_ids;  // empty: every camera
   std::vector<std::string> lens_ids;    // empty: every lens
-  std::string laser_id;                 // empty: the catalogue laser with the widest fan
+  // empty: each design's laser chosen from the catalogue (DESIGN.md "Choosing the laser"); an ID
+  // forces that laser on every design
+  std::string laser_id;
   std::string axis_id;                  // empty: each linear/conveyor axis, the best per pair
   // Camera filters: mono sensors only, global shutters only, these vendors only (empty: any).
   bool mono_only = false, global_shutter_only = false;
