@@ -711,9 +711,9 @@ TEST_CASE("choose_laser: a colour camera's line pitch and the price follow the l
     const double ps_x = cam.sensor_w_mm() / cam.hres * (d - f) / f * (l == &green ? 1 : 2);
     CHECK(s->sizing.estimate.ps_x_mm == doctest::Approx(ps_x).epsilon(1e-12).scale(0));
     REQUIRE(s->price);
-    CHECK(*s->price == doctest::Approx(500 + 300 + l->price_eur.value_or(0)).epsilon(1e-12));
+    CHECK(*s->price == doctest::Approx(500 + 300 + l->price_eur.value_or(0)).epsilon(1e-12).scale(0));
   }
   const std::optional<double> two = optimize::price_of(pair, 2, &green, nullptr);
   REQUIRE(two);
-  CHECK(*two == doctest::Approx(2 * (500 + 300) + 900).epsilon(1e-12));
+  CHECK(*two == doctest::Approx(2 * (500 + 300) + 900).epsilon(1e-12).scale(0));
 }
