@@ -191,6 +191,24 @@ struct Sized {
 // laser with the first axis that works, not the best (the speed-accuracy front's shortcut).
 // Empty when no laser and axis size the pair; then *failed (if given) is the failure with the
 // least miss (of one laser, its last axis' failure, as the sizing reports it).
+// The laser chosen again at a refined, verified design (DESIGN.md "Choosing the laser"): NLopt
+// moves the standoff, tilt and so the aperture, which can reverse the closed form's choice. Each
+// other candidate laser whose Bayer channel gives the same line pitch (so the verified ps_z and the
+// tilt sized for it hold) is put on the design: its own sizing's height, line width and exposure
+// (design_at at the design's standoff, tilt and rows; the frame rate lowered where its exposure's
+// blur limit is below it), its stripe figures at the verified ps_z, the closed-form cycle time
+// L/v + 2v/a and its price; the laser returned is the one the builder's order (as choose_laser's)
+// puts before the design's own, the best of them; empty when none does. Not yet verified: the
+// caller simulates the returned design and keeps it only if it meets every constraint.
+struct Rechoice {
+  const catalog::Laser* laser = nullptr;
+  Pair pair;
+  Design design;
+};
+std::optional<Rechoice> rechoose_laser(const Candidate& c, const catalog::Laser* current, const catalog::Axis* axis,
+                                       const std::vector<const catalog::Laser*>& lasers, const PartInfo& part,
+                                       const DesignRequest& request);
+
 std::optional<Sized> choose_laser(const Pair& pair, const std::vector<const catalog::Laser*>& lasers,
                                   const std::vector<const catalog::Axis*>& axes, const PartInfo& part,
                                   const DesignRequest& request, Sizing* failed = nullptr, bool first_axis = false);

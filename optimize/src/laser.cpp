@@ -1,5 +1,6 @@
 // The laser of each design (DESIGN.md "Choosing the laser"), and the ranking's order that the
 // choice shares with optimize::ranks_before. See detail.hpp.
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -46,11 +47,13 @@ namespace {
 // least sigma_z. The ranking's order and not the objective first everywhere: above pz the ranking
 // orders by sigma_z, so a laser chosen there by the objective could only rank its pair lower than
 // the quietest laser would.
-bool laser_before(const Sized& a, const Sized& b, const DesignRequest& q) {
-  const RankFigures fa = a.figures(), fb = b.figures();
+bool laser_before(const RankFigures& fa, const RankFigures& fb, const DesignRequest& q) {
   if (ranks_before(fa, fb, q)) return true;
   if (ranks_before(fb, fa, q)) return false;
   return fa.sigma_z_mm < fb.sigma_z_mm;
+}
+bool laser_before(const Sized& a, const Sized& b, const DesignRequest& q) {
+  return laser_before(a.figures(), b.figures(), q);
 }
 
 }  // namespace
@@ -103,6 +106,45 @@ std::optional<Sized> choose_laser(const Pair& pair, const std::vector<const cata
     failed->detail = failed->reason;
   }
   return best;
+}
+
+std::optional<Rechoice> rechoose_laser(const Candidate& c, const catalog::Laser* current, const catalog::Axis* axis,
+                                       const std::vector<const catalog::Laser*>& lasers, const PartInfo& part,
+                                       const DesignRequest& q) {
+  if (!c.verified || lasers.size() < 2) return std::nullopt;
+  const double ps_z = c.verified->ps_z_mm;
+  // The design's own laser, its figures in the same closed form as the others'.
+  RankFigures best{c.stripe.sigma_z_mm, cycle_time_s(part.length_y_mm, c.design.speed_mm_s, c.design.accel_mm_s2),
+                   c.price_eur};
+  std::optional<Rechoice> out;
+  for (const catalog::Laser* laser : lasers) {
+    if (laser == current || !laser) continue;
+    const Pair p = with_laser(c.pair, laser);
+    if (p.line_pitch_u_px != c.pair.line_pitch_u_px || p.line_pitch_v_px != c.pair.line_pitch_v_px) continue;
+    const Sizing s = size_pair(p, laser, axis, part, q);
+    if (!s.design) continue;
+    std::array<double, 4> x{c.design.standoff_mm, c.design.tilt_deg, static_cast<double>(c.design.roi_rows),
+                            c.design.frame_rate_hz};
+    Design d = design_at(p, s, x, q);
+    // This laser's exposure may hold the frame rate lower (motion blur <= py / 2).
+    const double cap = frame_rate_cap_hz(max_frame_rate_hz(*p.camera, d.roi_rows), d.exposure_us);
+    if (cap < x[3]) {
+      x[3] = cap;
+      d = design_at(p, s, x, q);
+    }
+    d.side = c.design.side;
+    d.roi_first = c.design.roi_first;
+    const double w_mm = d.line_width_mm;
+    if (!(std::isfinite(w_mm) && w_mm > 0)) continue;
+    const calc::WorkingPointNoise stripe = stripe_figures(p, d, laser, ps_z, q, part);
+    const RankFigures f{stripe.sigma_z_mm, cycle_time_s(part.length_y_mm, d.speed_mm_s, d.accel_mm_s2),
+                        price_of(p, d.cameras, laser, axis)};
+    if (laser_before(f, best, q)) {
+      best = f;
+      out = Rechoice{laser, p, d};
+    }
+  }
+  return out;
 }
 
 }  // namespace lts::optimize

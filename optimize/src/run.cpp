@@ -75,10 +75,28 @@ struct Job {
   }
   void account(Candidate&& c, const Sized& sz, bool refined) {
     // The design's own laser (choose_laser) in its price and its stripe.
-    c.price_eur = price_of(c.pair, c.design.cameras, sz.laser, sz.axis);
+    const catalog::Laser* laser = sz.laser;
+    c.price_eur = price_of(c.pair, c.design.cameras, laser, sz.axis);
     // The stripe's noise beside ps_z; --sigma-z drops a design whose binding sigma exceeds it.
-    c.stripe = stripe_figures(c.pair, c.design, sz.laser, c.verified ? c.verified->ps_z_mm : c.estimate.ps_z_mm, q,
+    c.stripe = stripe_figures(c.pair, c.design, laser, c.verified ? c.verified->ps_z_mm : c.estimate.ps_z_mm, q,
                               part());
+    // The laser chosen again at the refined design; the other laser's design is simulated at full
+    // fidelity and kept only if it meets every constraint (DESIGN.md "Choosing the laser").
+    if (c.feasible) {
+      if (const std::optional<Rechoice> r = rechoose_laser(c, laser, sz.axis, devices.lasers, part(), q)) {
+        const auto t = std::chrono::steady_clock::now();
+        Performance p = evaluator(q).evaluate(r->design, r->pair, q.verify, &c.simulations);
+        c.verify_seconds += seconds_since(t);
+        if (check_constraints(p, r->design, r->pair, sz.axis, q).empty()) {
+          laser = r->laser;
+          c.pair = r->pair;
+          c.design = r->design;
+          c.verified = p;
+          c.price_eur = price_of(c.pair, c.design.cameras, laser, sz.axis);
+          c.stripe = stripe_figures(c.pair, c.design, laser, c.verified->ps_z_mm, q, part());
+        }
+      }
+    }
     if (c.feasible && q.sigma_z_mm && !sim::within_max(c.stripe.sigma_z_mm, *q.sigma_z_mm)) {
       c.feasible = false;
       c.violation = fmt::format("sigma_z {:.4g} mm ({}) above --sigma-z {:.4g} mm", c.stripe.sigma_z_mm,

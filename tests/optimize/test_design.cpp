@@ -717,3 +717,56 @@ TEST_CASE("choose_laser: a colour camera's line pitch and the price follow the l
   REQUIRE(two);
   CHECK(*two == doctest::Approx(2 * (500 + 300) + 900).epsilon(1e-12).scale(0));
 }
+
+// The laser chosen again after NLopt (DESIGN.md "Choosing the laser"): the blade's Photonfocus 3D03
+// with the LM16HC is sized at 250 mm and F6.1, where the 405 nm StingRay's 0.1 mm line is the
+// quietest; refined to 325 mm and F3.5, the speckle falls with N and a narrow line's peak sigma_z
+// grows with the footprint, so there the 3D PRO's 0.25 mm 660 nm line is the quietest (0.087 mm
+// against 0.139 mm). Every laser is above pz, so the design must end with the laser of the least
+// noise at its final geometry, by hand for each catalogue laser.
+TEST_CASE("run_design: the laser is chosen again at the refined design, by hand at its geometry") {
+  const auto& dev = catalog::Catalog::builtin();
+  optimize::DesignRequest q;
+  q.pz_mm = 0.02;
+  q.py_mm = 0.1;  // the main job's
+  q.camera_ids = {"photonfocus-mv1-d2048x1088-3d03-g2"};
+  q.lens_ids = {"kowa-lm16hc"};
+  q.top = 1;
+  const optimize::DesignReport r = optimize::run_design(blade(), dev, q);
+  REQUIRE(r.ranked.size() == 1);
+  const optimize::Candidate& c = r.ranked[0];
+  // At the sized design the closed form chose another laser than the one the design ends with.
+  const optimize::Devices devices = optimize::resolve_devices(dev, q);
+  const optimize::Pair pair{&dev.camera(q.camera_ids[0]), &dev.lens(q.lens_ids[0])};
+  const std::optional<optimize::Sized> sized = optimize::choose_laser(pair, devices.lasers, devices.axes, r.part, q);
+  REQUIRE(sized);
+  CHECK(sized->laser->id != c.design.laser_id);
+  // By hand at the final geometry (hand_laser's formulas; the aperture the design's, choose_aperture).
+  const double d = c.design.standoff_mm, beta = c.design.tilt_deg * M_PI / 180, f = pair.lens->f_mm;
+  const double n = optimize::choose_aperture(c.design, c.pair, r.part).f_number;
+  const double ps_v = pair.camera->pixel_um * 1e-3 * (d - f) / f;
+  const double well = 0.5 * pair.camera->full_well_e.value_or(10000), read = pair.camera->read_noise_e.value_or(10);
+  const double snr = well / std::sqrt(well + read * read);
+  const double wz = r.part.working_point_mm.z();
+  const catalog::Laser* quietest = nullptr;
+  double least = 0;
+  for (const auto& l : dev.lasers()) {
+    const double h = std::max({0.55 * r.part.width_x_mm / std::tan(0.5 * l.fan_deg * M_PI / 180) + (wz - r.part.target_z_min_mm),
+                               l.working_distance_mm, r.part.table_bounds.max().z() - wz + 50});
+    const double speckle = l.wavelength_nm * 1e-6 / (2 * M_PI * (f / n) / (2 * d) * std::sin(beta));
+    const double w_px = std::max(calc::kMinLineWidthPx,
+                                 calc::line_width_at_mm(l.line_width_mm, l.line_width_vs_distance, h) * std::cos(beta) / ps_v);
+    const double peak = calc::peak_sigma_v_px(calc::PeakDetector::centre_of_gravity, w_px, snr) * ps_v / std::sin(beta);
+    const double noise = std::max(speckle, peak);
+    CHECK_FALSE(sim::within_max(noise, q.pz_mm));
+    MESSAGE(l.id << ": speckle " << speckle << " peak " << peak);
+    if (!quietest || noise < least) quietest = &l, least = noise;
+    if (l.id == c.design.laser_id) {
+      CHECK(c.design.laser_height_mm == doctest::Approx(h).epsilon(1e-12).scale(0));
+      CHECK(c.stripe.sigma_z_mm == doctest::Approx(noise).epsilon(1e-9).scale(0));
+    }
+  }
+  CHECK(c.design.laser_id == quietest->id);
+  CHECK(c.feasible);
+  CHECK(c.design.laser_wavelength_nm == quietest->wavelength_nm);
+}
