@@ -27,7 +27,7 @@ bool NoiseSpec::any() const {
 bool StripeSceneSpec::any() const {
   return line_width_mm > 0 || power_mw > 0 || wavelength_nm > 0 || reflectance > 0 || f_number > 0 ||
          exposure_us > 0 || peak_electrons > 0 || full_well_e > 0 || read_noise_e >= 0 || bit_depth > 0 ||
-         speckle;
+         speckle || speckle_model != SpeckleModel::screen_2d || speckle_exact_grid;
 }
 
 bool InstanceVariation::any() const {
@@ -327,19 +327,13 @@ void read_motion(const Ctx& ctx, const toml::table& root, [[maybe_unused]] const
 void read_physics_noise(Section& s, const catalog::Catalog& devices, Scene& scene) {
   NoiseSpec& z = scene.noise;
   PhysicsNoiseSpec& ph = z.physics;
-  const toml::node* model_node = s.table().get("model");
-  const std::string model = s.string("model").value_or("analytic");
-  if (model != "analytic" && model != "physics")
-    s.fail(model_node, fmt::format("'model' must be \"analytic\" or \"physics\" (got \"{}\")", model));
+  const std::string model = s.choice("model", {"analytic", "physics"});
   ph.wavelength_nm = s.opt_number("wavelength_nm", 1e-9, INFINITY);
   ph.line_width_mm = s.opt_number("line_width_mm", 1e-9, INFINITY);
   ph.f_number = s.opt_number("f_number", 0.1, 1000);
   ph.snr = s.opt_number("snr", 1e-9, INFINITY);
   ph.speckle_contrast = s.number("speckle_contrast", 1.0, 0, 1);
-  const toml::node* peak_node = s.table().get("peak");
-  ph.peak = s.string("peak").value_or("cog");
-  if (ph.peak != "cog" && ph.peak != "gauss" && ph.peak != "zero")
-    s.fail(peak_node, fmt::format("'peak' must be \"cog\", \"gauss\" or \"zero\" (got \"{}\")", ph.peak));
+  ph.peak = s.choice("peak", {"cog", "gauss", "zero"});
   const bool physics = model == "physics";
   if (!physics) {
     for (const char* k : {"wavelength_nm", "line_width_mm", "f_number", "snr", "speckle_contrast", "peak"})
@@ -410,6 +404,14 @@ void read_stripe(const Ctx& ctx, const toml::table& root, [[maybe_unused]] const
     z.read_noise_e = s.number("read_noise_e", -1, 0);
     z.bit_depth = s.integer("bit_depth", 0, 1, 24);
     z.speckle = s.boolean("speckle", false);
+    // The speckle's model and the 2D screen's grid (DESIGN.md "Speckle simulation").
+    z.speckle_model = s.choice("speckle_model", {"2d", "1d"}) == "1d" ? SpeckleModel::column_1d : SpeckleModel::screen_2d;
+    z.speckle_exact_grid = s.choice("speckle_grid", {"coarse", "exact"}) == "exact";
+    if (!z.speckle)
+      for (const char* k : {"speckle_model", "speckle_grid"})
+        if (s.table().get(k)) s.fail(s.table().get(k), fmt::format("'{}' needs speckle = true", k));
+    if (const toml::node* g = s.table().get("speckle_grid"); g && z.speckle_model == SpeckleModel::column_1d)
+      s.fail(g, "'speckle_grid' needs speckle_model = \"2d\" (the 1D screen per column has its own grid)");
     s.finish();
   }
 }

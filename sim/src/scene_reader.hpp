@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
+#include <initializer_list>
 #include <optional>
 #include <string>
 #include <vector>
@@ -79,6 +80,19 @@ class Section {
     auto s = n->as_string();
     if (!s) fail(n, fmt::format("'{}' must be a string", key));
     return s->get();
+  }
+  // A string that must be one of `allowed` (the first when the key is absent); the error lists them.
+  std::string choice(const char* key, std::initializer_list<const char*> allowed) {
+    const toml::node* n = table_.table().get(key);
+    std::string v = string(key).value_or(*allowed.begin());
+    std::string list;
+    std::size_t i = 0;
+    for (const char* a : allowed) {
+      if (v == a) return v;
+      list += fmt::format("{}\"{}\"", i == 0 ? "" : i + 1 == allowed.size() ? " or " : ", ", a);
+      ++i;
+    }
+    fail(n, fmt::format("'{}' must be {} (got \"{}\")", key, list, v));
   }
   bool boolean(const char* key, bool fallback) {
     const toml::node* n = find(key);

@@ -180,6 +180,8 @@ void write_stripe(std::string& out, const Scene& scene) {
     key("read_noise_e", st.read_noise_e, st.read_noise_e >= 0);
     if (st.bit_depth > 0) out += fmt::format("bit_depth = {}\n", st.bit_depth);
     if (st.speckle) out += "speckle = true\n";
+    if (st.speckle_model == SpeckleModel::column_1d) out += "speckle_model = \"1d\"\n";
+    if (st.speckle_exact_grid) out += "speckle_grid = \"exact\"\n";
   }
 }
 

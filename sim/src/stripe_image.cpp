@@ -82,6 +82,8 @@ StripeSpec stripe_spec(const Scene& scene, const catalog::Catalog& devices) {
   if (o.exposure_us > 0) s.exposure_us = o.exposure_us;
   if (o.peak_electrons > 0) s.peak_electrons = o.peak_electrons;
   s.speckle = o.speckle;
+  s.speckle_model = o.speckle_model;
+  s.speckle_exact_grid = o.speckle_exact_grid;
   for (StripeCamera& sc : s.cameras) {
     if (o.f_number > 0) sc.f_number = o.f_number;
     if (o.full_well_e > 0) sc.full_well_e = o.full_well_e;

@@ -74,6 +74,63 @@ Decoded decode_png(const std::string& bytes) {
   return d;
 }
 
+// Per frame f0 - half .. f0 + half of the run, camera 0's column centroid errors by column: the centre of
+// gravity of the rendered frame (render_frame, the pixels detect_lines reads) over the rows
+// round(v) +- 6, less the ideal v.
+std::vector<std::map<int, double>> column_centroid_errors(const lts::test::Run& run, const lts::sim::StripeSpec& sp,
+                                                          int f0, int half = 2) {
+  const auto& P = run.prepared;
+  std::vector<std::map<int, double>> e;
+  for (int f = f0 - half; f <= f0 + half; ++f) {
+    const auto img = lts::sim::render_frame(run.result, P.cameras, P.laser, P.trajectory, *P.simulator, sp, 1, f, 0);
+    std::map<int, double> m;
+    for (const auto& o : run.result.observations) {
+      if (o.frame != f || o.camera != 0) continue;
+      const int c = static_cast<int>(o.uv.x()), r0 = static_cast<int>(std::lround(o.uv.y()));
+      double s = 0, sr = 0;
+      for (int r = std::max(0, r0 - 6); r <= std::min(img.height - 1, r0 + 6); ++r) {
+        const double dn = img.dn[static_cast<std::size_t>(r) * static_cast<std::size_t>(img.width) + static_cast<std::size_t>(c)];
+        s += dn, sr += dn * r;
+      }
+      if (s > 0) m[c] = sr / s - o.uv.y();
+    }
+    e.push_back(std::move(m));
+  }
+  return e;
+}
+
+// The correlation of the errors of columns k apart, pooled over the frames.
+double column_correlation(const std::vector<std::map<int, double>>& e, int k) {
+  std::vector<std::pair<double, double>> pairs;
+  for (const auto& m : e)
+    for (const auto& [c, a] : m)
+      if (auto it = m.find(c + k); it != m.end()) pairs.emplace_back(a, it->second);
+  double ma = 0, mb = 0;
+  for (auto [a, b] : pairs) ma += a, mb += b;
+  ma /= double(pairs.size()), mb /= double(pairs.size());
+  double sab = 0, saa = 0, sbb = 0;
+  for (auto [a, b] : pairs) sab += (a - ma) * (b - mb), saa += (a - ma) * (a - ma), sbb += (b - mb) * (b - mb);
+  return sab / std::sqrt(saa * sbb);
+}
+
+// The standard deviation of the errors, pooled over the frames.
+double column_error_sd(const std::vector<std::map<int, double>>& e) {
+  double n = 0, s = 0, s2 = 0;
+  for (const auto& m : e)
+    for (const auto& [c, a] : m) n += 1, s += a, s2 += a * a;
+  return std::sqrt(s2 / n - (s / n) * (s / n));
+}
+
+// The spec with shot and read noise made negligible (1e6 e at the peak, no read noise, 16 bits):
+// what is left of a column centroid's error is the speckle's and the pixels'.
+lts::sim::StripeSpec without_sensor_noise(lts::sim::StripeSpec spec) {
+  spec.peak_electrons = 1e6;
+  spec.cameras[0].full_well_e = 1e9;
+  spec.cameras[0].read_noise_e = 0;
+  spec.cameras[0].bit_depth = 16;
+  return spec;
+}
+
 }  // namespace
 
 TEST_CASE("radiometric frame of the plate: the brightest pixel from the light budget, 16-bit PNG of the numbers") {
@@ -316,7 +373,9 @@ TEST_CASE("[stripe] speckle: the 2D screen correlates neighbouring columns as th
   // do not hold for a line this much narrower than the speckle, 0.17 / f_c: the few speckles under
   // it make the centroid's ratio non-linear; calc's imager gives 0.33 for sample columns 0.25 / f_c
   // apart where the quadrature gives 0.49, on grids of 0.25 and 0.0625 / f_c alike.) 12 px = 3.3 /
-  // f_c apart: |rho| < 0.1. The 1D screen per column (the earlier model): |rho| < 0.06. With the
+  // f_c apart: |rho| < 0.1. The 1D screen per column (the earlier model, by the scene's
+  // speckle_model = "1d"): |rho| < 0.06 (seen failing with the key not passed on to the renderer:
+  // rho 0.376, the 2D screen's). With the
   // scene's noise (20 us, read noise 5 e) rho falls to 0.31: dark speckles leave columns whose
   // centroid the noise moves. Seen failing (the stripe code broken, then restored): every column
   // its own strip (an independent screen each), rho -0.02; every member's gains read from the
@@ -325,51 +384,19 @@ TEST_CASE("[stripe] speckle: the 2D screen correlates neighbouring columns as th
   const auto scene = lts::test::scene_from(lts::test::plate_scene(300, 30, "", base));
   auto run = lts::test::run_scene(scene);
   const auto& P = run.prepared;
-  auto spec = lts::sim::stripe_spec(scene, lts::catalog::Catalog::builtin());
+  const auto spec = without_sensor_noise(lts::sim::stripe_spec(scene, lts::catalog::Catalog::builtin()));
   REQUIRE(spec.speckle);
   CHECK(spec.speckle_model == lts::sim::SpeckleModel::screen_2d);  // the default
-  spec.peak_electrons = 1e6;
-  spec.cameras[0].full_well_e = 1e9;
-  spec.cameras[0].read_noise_e = 0;
-  spec.cameras[0].bit_depth = 16;
+  // The 1D screen by the scene's key (the scene otherwise the same, so the same scan serves).
+  const auto spec_1d = without_sensor_noise(lts::sim::stripe_spec(
+      lts::test::scene_from(lts::test::plate_scene(300, 30, "", base + "speckle_model = \"1d\"\n")),
+      lts::catalog::Catalog::builtin()));
+  REQUIRE(spec_1d.speckle_model == lts::sim::SpeckleModel::column_1d);
   const auto& obs = run.result.observations;
   const int f0 = centre_frame(run.result);
-  // Per frame, the column centroid errors by column.
-  auto errors = [&](const lts::sim::StripeSpec& sp) {
-    std::vector<std::map<int, double>> e;
-    for (int f = f0 - 2; f <= f0 + 2; ++f) {
-      const auto img = lts::sim::render_frame(run.result, P.cameras, P.laser, P.trajectory, *P.simulator, sp, 1, f, 0);
-      std::map<int, double> m;
-      for (const auto& o : obs) {
-        if (o.frame != f || o.camera != 0) continue;
-        const int c = static_cast<int>(o.uv.x()), r0 = static_cast<int>(std::lround(o.uv.y()));
-        double s = 0, sr = 0;
-        for (int r = std::max(0, r0 - 6); r <= std::min(img.height - 1, r0 + 6); ++r) {
-          const double dn = img.dn[static_cast<std::size_t>(r) * static_cast<std::size_t>(img.width) + static_cast<std::size_t>(c)];
-          s += dn, sr += dn * r;
-        }
-        if (s > 0) m[c] = sr / s - o.uv.y();
-      }
-      e.push_back(std::move(m));
-    }
-    return e;
-  };
-  auto rho = [](const std::vector<std::map<int, double>>& e, int k) {
-    std::vector<std::pair<double, double>> pairs;
-    for (const auto& m : e)
-      for (const auto& [c, a] : m)
-        if (auto it = m.find(c + k); it != m.end()) pairs.emplace_back(a, it->second);
-    double ma = 0, mb = 0;
-    for (auto [a, b] : pairs) ma += a, mb += b;
-    ma /= double(pairs.size()), mb /= double(pairs.size());
-    double sab = 0, saa = 0, sbb = 0;
-    for (auto [a, b] : pairs) sab += (a - ma) * (b - mb), saa += (a - ma) * (a - ma), sbb += (b - mb) * (b - mb);
-    return sab / std::sqrt(saa * sbb);
-  };
-  const auto e2 = errors(spec);
-  spec.speckle_model = lts::sim::SpeckleModel::column_1d;
-  const auto e1 = errors(spec);
-  const double r2_1 = rho(e2, 1), r2_12 = rho(e2, 12), r1_1 = rho(e1, 1);
+  const auto e2 = column_centroid_errors(run, spec, f0);
+  const auto e1 = column_centroid_errors(run, spec_1d, f0);
+  const double r2_1 = column_correlation(e2, 1), r2_12 = column_correlation(e2, 12), r1_1 = column_correlation(e1, 1);
   // The calc imager's own line, pixel-binned.
   const auto prof = lts::sim::column_profile(obs[obs.size() / 2], P.cameras, P.laser, P.trajectory, *P.simulator, spec);
   const double fc = prof.cutoff_per_px, s = prof.sigma_geom_px, d = 0.25;
@@ -403,7 +430,7 @@ TEST_CASE("[stripe] speckle: the 2D screen correlates neighbouring columns as th
     for (int c = 0; c + 1 < 200; c += 12) m[c] = centroid(c), m[c + 1] = centroid(c + 1);
     ec.push_back(std::move(m));
   }
-  const double rc_1 = rho(ec, 1);
+  const double rc_1 = column_correlation(ec, 1);
   CAPTURE(r2_1);
   CAPTURE(rc_1);
   CAPTURE(r2_12);
@@ -411,4 +438,86 @@ TEST_CASE("[stripe] speckle: the 2D screen correlates neighbouring columns as th
   CHECK(std::abs(r2_1 - rc_1) < 0.08);
   CHECK(std::abs(r2_12) < 0.1);
   CHECK(std::abs(r1_1) < 0.06);
+}
+
+TEST_CASE("[stripe] speckle_model and speckle_grid: read, written back, bad values name the line") {
+  // plate_scene's [stripe] header is line 23 of the inline scene: its first key is line 24.
+  const std::string on = "[stripe]\nspeckle = true\n";
+  const auto& devices = lts::catalog::Catalog::builtin();
+  const auto plain = lts::test::scene_from(lts::test::plate_scene(300, 30, "", on));
+  CHECK(plain.stripe.speckle_model == lts::sim::SpeckleModel::screen_2d);
+  CHECK(!plain.stripe.speckle_exact_grid);
+  const auto one = lts::test::scene_from(lts::test::plate_scene(300, 30, "", on + "speckle_model = \"1d\"\n"));
+  CHECK(one.stripe.speckle_model == lts::sim::SpeckleModel::column_1d);
+  CHECK(lts::sim::stripe_spec(one, devices).speckle_model == lts::sim::SpeckleModel::column_1d);
+  const auto exact = lts::test::scene_from(
+      lts::test::plate_scene(300, 30, "", on + "speckle_model = \"2d\"\nspeckle_grid = \"exact\"\n"));
+  CHECK(exact.stripe.speckle_model == lts::sim::SpeckleModel::screen_2d);
+  CHECK(exact.stripe.speckle_exact_grid);
+  CHECK(lts::sim::stripe_spec(exact, devices).speckle_exact_grid);
+  CHECK(!lts::sim::stripe_spec(plain, devices).speckle_exact_grid);
+  CHECK(!lts::test::scene_from(lts::test::plate_scene(300, 30, "", on + "speckle_grid = \"coarse\"\n"))
+             .stripe.speckle_exact_grid);
+  // Written back (the scene lts-design writes) and read again; the defaults are not written.
+  for (const auto* s : {&plain, &one, &exact}) {
+    const std::string toml = lts::sim::scene_to_toml(*s);
+    const auto back = lts::sim::parse_scene(toml, s->file, devices);
+    CHECK(back.stripe.speckle_model == s->stripe.speckle_model);
+    CHECK(back.stripe.speckle_exact_grid == s->stripe.speckle_exact_grid);
+    if (s == &plain) CHECK(toml.find("speckle_") == std::string::npos);
+  }
+  auto refused = [&](const std::string& stripe, const char* message) {
+    CAPTURE(stripe);
+    CHECK_THROWS_WITH_AS(lts::test::scene_from(lts::test::plate_scene(300, 30, "", stripe)),
+                         doctest::Contains(message), lts::sim::InputError);
+  };
+  refused(on + "speckle_model = \"3d\"\n",
+          "inline.toml:25: [stripe] 'speckle_model' must be \"2d\" or \"1d\" (got \"3d\")");
+  refused(on + "speckle_model = 2\n", "inline.toml:25: [stripe] 'speckle_model' must be a string");
+  refused(on + "speckle_grid = \"fine\"\n",
+          "inline.toml:25: [stripe] 'speckle_grid' must be \"coarse\" or \"exact\" (got \"fine\")");
+  refused("[stripe]\nspeckle_model = \"1d\"\n", "inline.toml:24: [stripe] 'speckle_model' needs speckle = true");
+  refused("[stripe]\nspeckle = false\nspeckle_grid = \"exact\"\n",
+          "inline.toml:25: [stripe] 'speckle_grid' needs speckle = true");
+  refused(on + "speckle_model = \"1d\"\nspeckle_grid = \"coarse\"\n",
+          "inline.toml:26: [stripe] 'speckle_grid' needs speckle_model = \"2d\"");
+  // The other choices read by the same check keep their words.
+  refused("[noise]\nmodel = \"exact\"\n", "[noise] 'model' must be \"analytic\" or \"physics\" (got \"exact\")");
+  refused("[noise]\nmodel = \"physics\"\nwavelength_nm = 660\nline_width_mm = 0.1\nf_number = 4\npeak = \"max\"\n",
+          "[noise] 'peak' must be \"cog\", \"gauss\" or \"zero\" (got \"max\")");
+}
+
+TEST_CASE("[stripe] speckle_grid = \"exact\" at N 1.4: the column centroids' speckle spread below the coarse grid's") {
+  // The plate at N 1.4 with a 0.02 mm line: the cut-off on the sensor (50 / 1.4) / (2 x 60) /
+  // 0.66 um x 6.875 um = 3.10 cycles/px (the speckle 0.32 px, under half a pixel), the line's
+  // sigma_geom about 0.13 px (0.2 x the 0.63 px of the 0.1 mm line above). The coarse grid samples no
+  // finer than 1 / (2 f_c), 7 x 7 per pixel, and each pixel's sum of |U|^2 aliases the intensity's
+  // finest structure; the exact one samples the intensity at its Nyquist rate 1 / (4 f_c) and the
+  // line at d <= sigma_geom, 13 x 13 (DESIGN.md "Speckle simulation"). The spread of the column
+  // centroids (rows round(v) +- 6) over 11 rendered frames, sensor noise made negligible (the
+  // spread without speckle is below 1e-6 px): measured 0.0988 px coarse, 0.0838 px exact, 1.18;
+  // about 11 000 columns each, so a standard error near 1 % on each spread. bench_speckle on
+  // examples/plate.toml (0.25 px line, the threshold centre of gravity) read the coarse grid's
+  // per-point sigma_z 15 % above the exact one's (docs/BENCHMARKS.md); with the 0.1 mm line here
+  // (0.63 px) the two grids agree within 1 %. Seen failing with the key not passed on to the
+  // renderer (stripe_spec without speckle_exact_grid): 1.000.
+  const std::string base = "[stripe]\nexposure_us = 20\nbit_depth = 12\nf_number = 1.4\nline_width_mm = 0.02\n";
+  const auto& devices = lts::catalog::Catalog::builtin();
+  const auto off_scene = lts::test::scene_from(lts::test::plate_scene(300, 30, "", base));
+  auto run = lts::test::run_scene(off_scene);
+  const int f0 = centre_frame(run.result);
+  auto spread = [&](const std::string& keys) {
+    const auto spec = without_sensor_noise(
+        lts::sim::stripe_spec(lts::test::scene_from(lts::test::plate_scene(300, 30, "", base + keys)), devices));
+    return column_error_sd(column_centroid_errors(run, spec, f0, 5));
+  };
+  const double off = spread(""), coarse = spread("speckle = true\n"),
+               exact = spread("speckle = true\nspeckle_grid = \"exact\"\n");
+  CAPTURE(off);
+  CAPTURE(coarse);
+  CAPTURE(exact);
+  CHECK(off < 1e-4);
+  CHECK(coarse / exact > 1.08);
+  CHECK(coarse / exact < 1.3);
+  CHECK(exact == doctest::Approx(0.0838).epsilon(0.05).scale(0));
 }

@@ -146,6 +146,13 @@ struct NoiseSpec {
   bool any() const;
 };
 
+// How [stripe] speckle = true draws the speckle ([stripe] speckle_model; DESIGN.md "Speckle
+// simulation"): "2d", one 2D screen per strip of neighbouring columns of a frame
+// (lts/calc/speckle_2d.hpp; the speckle's size along the line as the circular pupil makes it,
+// neighbouring columns correlated), or "1d", one independent 1D screen per column
+// (lts/calc/speckle.hpp; the earlier model, kept for comparison).
+enum class SpeckleModel { screen_2d, column_1d };
+
 // [stripe]: the stripe image of lts-sim --peaks (lts/sim/stripe_image.hpp; DESIGN.md "Stripe image
 // and peak detectors"), overriding the catalogue's values and the documented defaults; 0 = not set.
 struct StripeSceneSpec {
@@ -160,6 +167,8 @@ struct StripeSceneSpec {
   double read_noise_e = -1;   // -1 = not set (0 is a valid value)
   int bit_depth = 0;
   bool speckle = false;       // multiply each column's profile by a simulated speckle pattern
+  SpeckleModel speckle_model = SpeckleModel::screen_2d;  // speckle_model: "2d" (default) or "1d"
+  bool speckle_exact_grid = false;                       // speckle_grid: "coarse" (default) or "exact"
   bool any() const;
 };
 

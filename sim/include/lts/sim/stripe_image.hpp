@@ -43,11 +43,6 @@ struct StripeCamera {
   int bit_depth = 8;
 };
 
-// How [stripe] speckle = true draws the speckle (DESIGN.md "Speckle simulation"): one 2D screen
-// per strip of neighbouring columns of a frame (lts/calc/speckle_2d.hpp; the speckle's size along
-// the line as the circular pupil makes it, neighbouring columns correlated), or one independent 1D
-// screen per column (lts/calc/speckle.hpp; the earlier model, kept for comparison: no scene key).
-enum class SpeckleModel { screen_2d, column_1d };
 
 struct StripeSpec {
   StripeLaser laser;
@@ -56,10 +51,11 @@ struct StripeSpec {
   double exposure_us = 100;
   double peak_electrons = 0;          // > 0: the line's peak (e per pixel) everywhere, no light budget
   bool speckle = false;               // [stripe] speckle: each column's profile times a speckle pattern
-  SpeckleModel speckle_model = SpeckleModel::screen_2d;
-  // The 2D screen's grid: false (the default) samples no finer than min(1/4 px, 1 / (2 f_c)), at
-  // most 4 x 4 per pixel while the speckle is at least half a pixel; true samples the intensity at
-  // its Nyquist rate 1 / (4 f_c) and the line at d <= sigma_geom (DESIGN.md "Speckle simulation").
+  SpeckleModel speckle_model = SpeckleModel::screen_2d;  // [stripe] speckle_model (lts/sim/scene.hpp)
+  // The 2D screen's grid ([stripe] speckle_grid): false ("coarse", the default) samples no finer
+  // than min(1/4 px, 1 / (2 f_c)), at most 4 x 4 per pixel while the speckle is at least half a
+  // pixel; true ("exact") samples the intensity at its Nyquist rate 1 / (4 f_c) and the line at
+  // d <= sigma_geom (DESIGN.md "Speckle simulation").
   bool speckle_exact_grid = false;
 };
 
