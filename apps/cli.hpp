@@ -38,6 +38,23 @@ inline std::optional<int> parse_command_line(CLI::App& app, int argc, char** arg
   return std::nullopt;
 }
 
+// The options more than one program takes, each defined (name, help, check) once here; a program
+// adds each where its --help lists it.
+// lts-sim and lts-design: the memory bound, the catalogue, the threads, the progress bar.
+inline void add_max_memory_option(CLI::App& app, std::string& max_memory) {
+  app.add_option("--max-memory", max_memory, "refuse a scan estimated to need more, and stop a STEP/IGES tessellation "
+                                             "that takes more (e.g. 4G; default: what is available)");
+}
+inline void add_catalog_and_threads_options(CLI::App& app, std::string& catalog_dir, int& threads) {
+  app.add_option("--catalog", catalog_dir, "device catalogue folder (default: the built-in one)");
+  app.add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::Range(0, 1024));
+}
+inline void add_quiet_flag(CLI::App& app, bool& quiet) { app.add_flag("-q,--quiet", quiet, "no progress bar"); }
+// lts-calc and lts-design: the speckle's contrast (DESIGN.md "Stripe noise from physics").
+inline void add_speckle_contrast_option(CLI::App& app, double& speckle_contrast) {
+  app.add_option("--speckle-contrast", speckle_contrast, "speckle contrast C, 0..1 (default 1: fully developed)");
+}
+
 // main() of lts-sim and lts-design: large pages (huge_pages.hpp), then run; what escapes it said
 // on stderr in one line after "program: ": a library's bad input (lts::InputError, whose message
 // names the input; docs/ARCHITECTURE.md "Errors") exits 2, anything else exits 1 after

@@ -288,7 +288,7 @@ void define_options(CLI::App& app, Options& o) {
   app.add_option("--transmission", o.transmission, "lens transmission, 0..1 (default 0.9)");
   app.add_option("--well-fill", o.well_fill, "fraction of the full well the line's peak fills (default 0.5)");
   // The stripe's noise from physics (DESIGN.md "Stripe noise from physics").
-  app.add_option("--speckle-contrast", o.speckle_contrast, "speckle contrast C, 0..1 (default 1: fully developed)");
+  lts::apps::add_speckle_contrast_option(app, o.speckle_contrast);
   app.add_option("--line-width-mm", o.line_width_mm, "laser line width, 1/e^2 full width, mm (default: the laser's)");
   app.add_option("--snr", o.snr, "the line peak's signal-to-noise ratio (default: the light budget, half the full well)");
   app.add_option("--peak", o.peak, "peak detector: cog (default), gauss or zero")->check(CLI::IsMember({"cog", "gauss", "zero"}));

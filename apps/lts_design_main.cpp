@@ -292,7 +292,7 @@ void define_request_options(CLI::App& app, Options& o) {
                                        "detection, at the working point) exceeds it");
   app.add_option("--f-number", o.f_number, "lens F-number N of every design, for its depth of field, exposure and speckle (default: per design, the "
                  "smallest N in the lens' range whose depth of field holds the heights the ROI sees)");
-  app.add_option("--speckle-contrast", o.speckle_contrast, "speckle contrast C, 0..1 (default 1: fully developed)");
+  apps::add_speckle_contrast_option(app, o.speckle_contrast);
   app.add_option("--snr", o.snr, "the line peak's SNR (default: each camera's light budget, half its full well)");
   app.add_option("--peak", o.peak, "peak detector for the peak sigma_z: cog (default), gauss or zero")
       ->check(CLI::IsMember({"cog", "gauss", "zero"}));
@@ -368,14 +368,12 @@ void define_output_options(CLI::App& app, Options& o) {
   app.add_option("--json", o.json_path, "write the ranking, dropped pairs and settings as JSON");
   app.add_option("--out", o.out_dir, "folder: the winner's scene.toml (lts-sim runs it) and that run's outputs "
                                    "(replaced as a whole set; other files in it are kept)");
-  app.add_option("--max-memory", o.max_memory, "refuse a scan estimated to need more, and stop a STEP/IGES tessellation "
-                                               "that takes more (e.g. 4G; default: what is available)");
+  apps::add_max_memory_option(app, o.max_memory);
   app.add_option("--pareto", o.pareto_path, "speed-accuracy front as SVG (and the CSV beside it)");
   app.add_option("--report", o.report_path, "one self-contained HTML file: the request, the ranking and its margins, the "
                                           "winner's station to scale, its coverage maps, the front, a 3D view");
-  app.add_option("--catalog", o.catalog_dir, "device catalogue folder (default: the built-in one)");
-  app.add_option("--threads", o.threads, "worker threads (default: all cores)")->check(CLI::Range(0, 1024));
-  app.add_flag("-q,--quiet", o.quiet, "no progress bar");
+  apps::add_catalog_and_threads_options(app, o.catalog_dir, o.threads);
+  apps::add_quiet_flag(app, o.quiet);
 }
 
 // The request, checked (values, IDs, vendors) before the part is loaded. Sets --py's default.

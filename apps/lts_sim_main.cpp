@@ -167,16 +167,14 @@ void define_options(CLI::App& app, Options& o) {
   app.add_option("scene", o.scene_path, "scene file (TOML; keys in README.md)")->required();
   app.add_option("--out", o.out_dir, "folder for points.ply, sensor.json, metrics.json, coverage.ply, images, manifest.json "
                                      "(replaced as a whole set; other files in it are kept)");
-  app.add_option("--max-memory", o.max_memory, "refuse a scan estimated to need more, and stop a STEP/IGES tessellation "
-                                               "that takes more (e.g. 4G; default: what is available)");
+  apps::add_max_memory_option(app, o.max_memory);
   app.add_flag("--json", o.json, "print metrics.json on stdout instead of the summary");
   app.add_option("--report", o.report_path, "one self-contained HTML file: the scene's requirements and metrics, the "
                                             "station to scale, the coverage and ps_z maps, a 3D view");
-  app.add_option("--catalog", o.catalog_dir, "device catalogue folder (default: the built-in one)");
-  app.add_option("--threads", o.threads, "worker threads (default: all cores)")->check(CLI::Range(0, 1024));
+  apps::add_catalog_and_threads_options(app, o.catalog_dir, o.threads);
   app.add_option("--frame-stride", o.stride, "simulate every n-th frame (fidelity trade)")->check(CLI::Range(1, 1000000));
   app.add_option("--samples", o.samples, "laser samples per frame (override the scene)")->check(CLI::Range(0, 1 << 20));
-  app.add_flag("-q,--quiet", o.quiet, "no progress bar");
+  apps::add_quiet_flag(app, o.quiet);
   app.add_flag("--list-groups", o.list_groups,
                "print the part's groups (triangles, area, bounding box in the part frame, mm) and exit");
   app.add_option("--mc", o.mc,
