@@ -65,3 +65,11 @@ if(TARGET lts_sim)
   target_link_libraries(bench_speckle PRIVATE lts_sim TBB::tbb fmt::fmt lts_warnings)
   target_compile_definitions(bench_speckle PRIVATE LTS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
+
+# The benches' command lines: CLI11 through the programs' parse (bench_util.hpp includes apps/cli.hpp).
+foreach(bench bench_sim bench_fidelity bench_uncertainty bench_trade bench_mesh bench_cad bench_noise_models bench_speckle)
+  if(TARGET ${bench})
+    target_link_libraries(${bench} PRIVATE CLI11::CLI11)
+    target_include_directories(${bench} PRIVATE ${PROJECT_SOURCE_DIR}/apps)
+  endif()
+endforeach()

@@ -59,14 +59,9 @@ double rel(double a, double ref) { return ref != 0 ? 100.0 * (a - ref) / ref : 0
 int main(int argc, char** argv) {
   std::string scene_path = std::string(LTS_SOURCE_DIR) + "/examples/blade.toml";
   int threads = 2, repeats = 3;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (i + 1 >= argc) { std::fprintf(stderr, "bench_fidelity: %s needs a value\n", a.c_str()); return 2; }
-    if (a == "--scene") scene_path = argv[++i];
-    else if (a == "--threads") threads = std::stoi(argv[++i]);
-    else if (a == "--repeats") repeats = std::stoi(argv[++i]);
-    else { std::fprintf(stderr, "bench_fidelity: unknown option %s\n", a.c_str()); return 2; }
-  }
+  CLI::App app{"bench_fidelity: what each step of simulation fidelity and each modelled effect costs"};
+  bench::add_run_options(app, scene_path, threads, &repeats);
+  if (auto status = lts::apps::parse_command_line(app, argc, argv, "bench_fidelity")) return *status;
   tbb::global_control control(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));
   const sim::Scene scene = sim::read_scene(scene_path, catalog::Catalog::builtin());
   fmt::print("bench_fidelity: {} | {} threads | median of {}\n\n", scene_path, threads, repeats);

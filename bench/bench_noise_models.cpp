@@ -56,25 +56,17 @@ int main(int argc, char** argv) {
   double sigma_px = -1, wavelength = 660, line_width = 0.1, f_number = 0, snr = 0;
   std::string peak = "cog";
   bool rendered = true, sigma_only = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--no-rendered" || a == "--sigma-only") {
-      rendered = false;
-      sigma_only = sigma_only || a == "--sigma-only";
-      continue;
-    }
-    if (i + 1 >= argc) { std::fprintf(stderr, "bench_noise_models: %s needs a value\n", a.c_str()); return 2; }
-    if (a == "--scene") scene_path = argv[++i];
-    else if (a == "--threads") threads = std::stoi(argv[++i]);
-    else if (a == "--repeats") repeats = std::stoi(argv[++i]);
-    else if (a == "--sigma-px") sigma_px = std::stod(argv[++i]);
-    else if (a == "--wavelength-nm") wavelength = std::stod(argv[++i]);
-    else if (a == "--line-width-mm") line_width = std::stod(argv[++i]);
-    else if (a == "--f-number") f_number = std::stod(argv[++i]);
-    else if (a == "--snr") snr = std::stod(argv[++i]);
-    else if (a == "--peak") peak = argv[++i];
-    else { std::fprintf(stderr, "bench_noise_models: unknown option %s\n", a.c_str()); return 2; }
-  }
+  CLI::App app{"bench_noise_models: the noise models' fidelity-speed trade side by side"};
+  bench::add_run_options(app, scene_path, threads, &repeats);
+  app.add_option("--sigma-px", sigma_px, "the analytic model's sigma_l, px (default: the scene's laser_sigma_px)");
+  bench::add_line_options(app, wavelength, line_width, peak);
+  app.add_option("--f-number", f_number, "every lens' F-number (default: each lens' working F-number, else 8)");
+  app.add_option("--snr", snr, "the line peak's SNR (default: the light budget, half the full well)");
+  bool no_rendered = false;
+  app.add_flag("--no-rendered", no_rendered, "leave out the rendered stripe");
+  app.add_flag("--sigma-only", sigma_only, "the plain scan and the scan with the physics sigma alone, then the pass and the oracle");
+  if (auto status = lts::apps::parse_command_line(app, argc, argv, "bench_noise_models")) return *status;
+  rendered = !no_rendered && !sigma_only;
   const auto detector = calc::peak_detector_from_name(peak);
   if (!detector) {
     std::fprintf(stderr, "bench_noise_models: --peak %s is not cog, gauss or zero\n", peak.c_str());

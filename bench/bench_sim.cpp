@@ -292,20 +292,12 @@ std::size_t columns_floor_loop(const Bare& b, const sim::LaserModel& laser, cons
 int main(int argc, char** argv) {
   std::string scene_path = std::string(LTS_SOURCE_DIR) + "/examples/blade.toml";
   int threads = 2, repeats = 5, subdiv = 0, samples = 0, frames = 0;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto next = [&]() -> std::string {
-      if (i + 1 >= argc) { std::fprintf(stderr, "bench_sim: %s needs a value\n", a.c_str()); std::exit(2); }
-      return argv[++i];
-    };
-    if (a == "--scene") scene_path = next();
-    else if (a == "--threads") threads = std::stoi(next());
-    else if (a == "--repeats") repeats = std::stoi(next());
-    else if (a == "--subdivide") subdiv = std::stoi(next());
-    else if (a == "--samples") samples = std::stoi(next());
-    else if (a == "--frames") frames = std::stoi(next());
-    else { std::fprintf(stderr, "bench_sim: unknown option %s\n", a.c_str()); return 2; }
-  }
+  CLI::App app{"bench_sim: the simulator's ray throughput against a bare Embree loop on the same rays"};
+  bench::add_run_options(app, scene_path, threads, &repeats);
+  app.add_option("--subdivide", subdiv, "split each triangle into 4 this many times");
+  app.add_option("--samples", samples, "laser samples per frame (default: the scene's)");
+  app.add_option("--frames", frames, "keep this many frames, spread evenly over the scan (default: all)");
+  if (auto status = lts::apps::parse_command_line(app, argc, argv, "bench_sim")) return *status;
   tbb::global_control control(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));
   const sim::Scene scene = sim::read_scene(scene_path, catalog::Catalog::builtin());
   sim::Mesh part = subdivide(sim::load_mesh(scene.part_mesh), subdiv);

@@ -63,19 +63,12 @@ int main(int argc, char** argv) {
   int threads = 2, repeats = 3;
   double f_number = 4, line_width = 0.1, wavelength = 660, exposure_us = 0;
   std::string peak = "cog";
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (i + 1 >= argc) { std::fprintf(stderr, "bench_speckle: %s needs a value\n", a.c_str()); return 2; }
-    if (a == "--scene") scene_path = argv[++i];
-    else if (a == "--threads") threads = std::stoi(argv[++i]);
-    else if (a == "--repeats") repeats = std::stoi(argv[++i]);
-    else if (a == "--f-number") f_number = std::stod(argv[++i]);
-    else if (a == "--line-width-mm") line_width = std::stod(argv[++i]);
-    else if (a == "--wavelength-nm") wavelength = std::stod(argv[++i]);
-    else if (a == "--peak") peak = argv[++i];
-    else if (a == "--exposure-us") exposure_us = std::stod(argv[++i]);
-    else { std::fprintf(stderr, "bench_speckle: unknown option %s\n", a.c_str()); return 2; }
-  }
+  CLI::App app{"bench_speckle: the stripe image's 2D speckle screen against the 1D one per column"};
+  bench::add_run_options(app, scene_path, threads, &repeats);
+  app.add_option("--f-number", f_number, "the lens' F-number")->capture_default_str();
+  bench::add_line_options(app, wavelength, line_width, peak);
+  app.add_option("--exposure-us", exposure_us, "the scene's light budget at this exposure instead of half the well");
+  if (auto status = lts::apps::parse_command_line(app, argc, argv, "bench_speckle")) return *status;
   const auto detector = calc::peak_detector_from_name(peak);
   if (!detector) { std::fprintf(stderr, "bench_speckle: --peak %s is not cog, gauss or zero\n", peak.c_str()); return 2; }
   tbb::global_control control(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));

@@ -237,38 +237,17 @@ int main(int argc, char** argv) {
   std::size_t trials = 1000;
   int threads = 2, top = 10;
   std::uint64_t seed = 1;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto next = [&]() -> std::string {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "bench_trade: %s needs a value\n", a.c_str());
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    if (a == "--part") part_path = next();
-    else if (a == "--out") out_dir = next();
-    else if (a == "--trials") trials = std::stoul(next());
-    else if (a == "--coverage") coverage_min = std::stod(next());
-    else if (a == "--py-factor") py_factor = std::stod(next());
-    else if (a == "--threads") threads = std::stoi(next());
-    else if (a == "--top") top = std::stoi(next());
-    else if (a == "--seed") seed = std::stoull(next());
-    else if (a == "--pz") {
-      ladder.clear();
-      std::string v = next();
-      for (std::size_t p = 0; p < v.size();) {
-        const std::size_t q = v.find(',', p);
-        ladder.push_back(std::stod(v.substr(p, q - p)));
-        p = q == std::string::npos ? v.size() : q + 1;
-      }
-    } else {
-      std::fprintf(stderr,
-                   "usage: bench_trade [--part OBJ] [--out DIR] [--pz a,b,...] [--coverage F] [--py-factor K] [--trials N] [--threads N] "
-                   "[--top N] [--seed N]\n");
-      return a == "--help" || a == "-h" ? 0 : 2;
-    }
-  }
+  CLI::App app{"bench_trade: the design trade, cycle time against ps_z and the expanded uncertainty U"};
+  app.add_option("--part", part_path, "part mesh")->capture_default_str();
+  app.add_option("--out", out_dir, "output folder")->capture_default_str();
+  app.add_option("--pz", ladder, "the pz ladder, mm, comma separated")->delimiter(',')->capture_default_str();
+  app.add_option("--coverage", coverage_min, "least coverage")->capture_default_str();
+  app.add_option("--py-factor", py_factor, "py = this x pz (0: py = ps_x)")->capture_default_str();
+  app.add_option("--trials", trials, "Monte Carlo trials")->capture_default_str();
+  app.add_option("--threads", threads, "worker threads")->capture_default_str();
+  app.add_option("--top", top, "designs per pz")->capture_default_str();
+  app.add_option("--seed", seed, "seed")->capture_default_str();
+  if (auto status = lts::apps::parse_command_line(app, argc, argv, "bench_trade")) return *status;
   std::sort(ladder.begin(), ladder.end());
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(std::max(1, threads)));
   const auto t_all = clk::now();

@@ -14,6 +14,7 @@
 
 #include <tbb/global_control.h>
 
+#include "bench_util.hpp"
 #include "lts/catalog/catalog.hpp"
 #include "lts/sim/scene.hpp"
 #include "lts/sim/simulator.hpp"
@@ -28,15 +29,11 @@ int main(int argc, char** argv) {
   std::filesystem::path scene_path = std::filesystem::path(LTS_SOURCE_DIR) / "examples/plate_flatness.toml";
   std::size_t trials = 1000;
   int threads = 0;
-  for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--trials") && i + 1 < argc) trials = std::strtoul(argv[++i], nullptr, 10);
-    else if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) threads = std::atoi(argv[++i]);
-    else if (argv[i][0] != '-') scene_path = argv[i];
-    else {
-      std::fprintf(stderr, "usage: bench_uncertainty [scene.toml] [--trials N] [--threads T]\n");
-      return 2;
-    }
-  }
+  CLI::App app{"bench_uncertainty: Monte Carlo trials per second and the interval's convergence"};
+  app.add_option("scene", scene_path, "scene file (TOML)")->capture_default_str();
+  app.add_option("--trials", trials, "Monte Carlo trials")->capture_default_str();
+  app.add_option("--threads", threads, "worker threads (0: all cores)")->capture_default_str();
+  if (auto status = lts::apps::parse_command_line(app, argc, argv, "bench_uncertainty")) return *status;
   try {
     std::unique_ptr<tbb::global_control> gc;
     if (threads > 0)

@@ -6,9 +6,28 @@
 #include <string>
 #include <vector>
 
+#include <CLI/CLI.hpp>
+
+#include "cli.hpp"  // apps/: parse_command_line, the programs' own
 #include "lts/sim/mesh.hpp"
 
 namespace lts::bench {
+
+// The benches' command lines are CLI11's, parsed as the programs parse theirs
+// (apps::parse_command_line: --help on stdout, a bad option or value said in one line on stderr,
+// exit 2). The options most benches take: the scene, the worker threads and, where repeats is
+// given, the rounds whose median is reported.
+inline void add_run_options(CLI::App& app, std::string& scene_path, int& threads, int* repeats = nullptr) {
+  app.add_option("--scene", scene_path, "scene file (TOML)")->capture_default_str();
+  app.add_option("--threads", threads, "worker threads")->capture_default_str();
+  if (repeats) app.add_option("--repeats", *repeats, "rounds, the median reported")->capture_default_str();
+}
+// The laser line of the benches that render it: its wavelength, its width, the peak detector.
+inline void add_line_options(CLI::App& app, double& wavelength_nm, double& line_width_mm, std::string& peak) {
+  app.add_option("--wavelength-nm", wavelength_nm, "laser wavelength, nm")->capture_default_str();
+  app.add_option("--line-width-mm", line_width_mm, "laser line width, 1/e^2 full width, mm")->capture_default_str();
+  app.add_option("--peak", peak, "peak detector: cog, gauss or zero")->capture_default_str();
+}
 
 // The median of repeated timings (the upper middle for an even count).
 inline double median(std::vector<double> v) {
