@@ -503,6 +503,8 @@ void skew_and_noise(const Options& o, Design& s) {
   s.ni.wavelength_nm = o.wavelength_nm ? o.wavelength_nm : s.laser ? std::optional<double>(s.laser->wavelength_nm) : std::nullopt;
   // The design's one F-number (DESIGN.md "Optics": given, else 8 within the lens' range).
   s.ni.f_number = r.f_number;
+  // The pixels ps_v is the footprint of (a colour sensor's channel): the line's diffraction blur in them.
+  s.ni.pixel_um = r.pixel_v_um * r.line_pitch_v_px;
   s.ni.speckle_contrast = o.speckle_contrast;
   s.ni.line_width_mm = o.line_width_mm ? o.line_width_mm : s.laser ? std::optional<double>(s.laser->line_width_mm) : std::nullopt;
   s.ni.detector = lts::calc::parse_peak_detector(o.peak);
@@ -612,6 +614,8 @@ void print_json(const Design& s) {
   if (s.nz.peak_sigma_z_mm) {
     j["line_width_mm"] = *s.ni.line_width_mm;
     j["line_width_px"] = *s.nz.line_width_px;
+    j["geometric_line_width_px"] = *s.nz.geometric_line_width_px;
+    if (s.nz.blur_width_px) j["blur_width_px"] = *s.nz.blur_width_px;
     j["snr"] = s.ni.snr;
     j["peak_detector"] = std::string(lts::calc::to_string(s.ni.detector));
     j["peak_sigma_v_px"] = *s.nz.peak_sigma_v_px;
@@ -690,7 +694,15 @@ void print_rows(const Options& o, const Design& s) {
                     fmt::format("C lambda / (2 pi sin u_obs sin beta), {} nm, C = {}", g(*s.ni.wavelength_nm), g(s.ni.speckle_contrast))});
   }
   if (s.nz.peak_sigma_z_mm) {
-    rows.push_back({"line_width", g(*s.nz.line_width_px), "px", fmt::format("{} mm x cos beta / ps_v", g(*s.ni.line_width_mm))});
+    if (s.nz.blur_width_px) {
+      rows.push_back({"line_width", g(*s.nz.line_width_px), "px",
+                      fmt::format("sqrt(geometric^2 + blur^2): {} mm x cos beta / ps_v = {} px, diffraction {} px "
+                                  "(1.68 lambda N / pixel{})",
+                                  g(*s.ni.line_width_mm), g(*s.nz.geometric_line_width_px), g(*s.nz.blur_width_px),
+                                  s.ni.wavelength_nm ? "" : fmt::format(", lambda {} nm assumed", g(lts::calc::kDefaultLaserWavelengthNm)))});
+    } else {
+      rows.push_back({"line_width", g(*s.nz.line_width_px), "px", fmt::format("{} mm x cos beta / ps_v", g(*s.ni.line_width_mm))});
+    }
     rows.push_back({"snr", g(s.ni.snr), "", s.snr_source});
     rows.push_back({"peak_sigma_v", g(*s.nz.peak_sigma_v_px), "px", std::string(lts::calc::to_string(s.ni.detector))});
     rows.push_back({"peak_sigma_z", g(*s.nz.peak_sigma_z_mm), "mm", "peak_sigma_v ps_v / sin beta"});

@@ -179,6 +179,7 @@ nlohmann::json design_json(const optimize::Candidate& c, const catalog::Catalog&
                    {"peak_sigma_z_mm", opt(s.peak_sigma_z_mm)},
                    {"peak_sigma_v_px", opt(s.peak_sigma_v_px)},
                    {"line_width_px", opt(s.line_width_px)},
+                   {"blur_width_px", opt(s.blur_width_px)},
                    {"best_line_width_px", opt(s.best_line_width_px)},
                    {"best_line_width_mm", opt(s.best_line_width_mm)},
                    {"best_peak_sigma_v_px", opt(s.best_peak_sigma_v_px)},

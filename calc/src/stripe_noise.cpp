@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "lts/calc/sensor.hpp"
+
 namespace lts::calc {
 namespace {
 
@@ -66,6 +68,26 @@ double line_width_seen_mm(double width_mm, double theta_rad, double incidence_ra
   return width_mm * std::abs(std::cos(theta_rad + incidence_rad)) / std::cos(incidence_rad);
 }
 
+double diffraction_sigma_px(double wavelength_nm, double f_number, double pixel_um) {
+  positive(wavelength_nm, "wavelength_nm");
+  positive(f_number, "f_number");
+  positive(pixel_um, "pixel_um");
+  // Zhang, Zerubia and Olivo-Marin 2007: sigma = 0.21 lambda / NA, NA = 1 / (2 N).
+  return kAiryGaussSigmaPerLambdaN * wavelength_nm * 1e-3 * f_number / pixel_um;
+}
+
+double diffraction_width_px(double wavelength_nm, double f_number, double pixel_um) {
+  return 4 * diffraction_sigma_px(wavelength_nm, f_number, pixel_um);  // 1/e^2 full width of a Gaussian
+}
+
+double line_width_on_sensor_px(double geometric_px, double diffraction_px, double defocus_px) {
+  if (!std::isfinite(geometric_px) || geometric_px < 0) bad("geometric_px", "must be a finite number >= 0");
+  if (!std::isfinite(diffraction_px) || diffraction_px < 0) bad("diffraction_px", "must be a finite number >= 0");
+  if (!std::isfinite(defocus_px) || defocus_px < 0) bad("defocus_px", "must be a finite number >= 0");
+  const double blur2 = diffraction_px * diffraction_px + defocus_px * defocus_px;
+  return std::max(kMinLineWidthPx, std::sqrt(geometric_px * geometric_px + blur2));
+}
+
 // peak_sigma_v_px, peak_bias_px, peak_bias_rms_px, peak_noise_sigma_px: peak_sigma.cpp.
 
 double peak_sigma_v_crb_px(double line_width_px, double snr) {
@@ -117,21 +139,29 @@ WorkingPointNoise working_point_noise(const WorkingPointNoiseInputs& in) {
     r.speckle_sigma_z_mm = speckle_sigma_z_mm(*in.wavelength_nm, *r.sin_u_obs, beta, in.speckle_contrast);
   }
   if (in.line_width_mm) {
-    r.line_width_px = std::max(kMinLineWidthPx, line_width_seen_mm(*in.line_width_mm, beta) / positive(in.ps_v_mm, "ps_v_mm"));
+    // The lens' blur (diffraction) in the pixels of ps_v, when the pixel and N are known.
+    double blur_px = 0;
+    if (in.pixel_um && in.f_number) {
+      blur_px = diffraction_width_px(in.wavelength_nm.value_or(kDefaultLaserWavelengthNm), *in.f_number, *in.pixel_um);
+      r.blur_width_px = blur_px;
+    }
+    r.geometric_line_width_px = line_width_seen_mm(*in.line_width_mm, beta) / positive(in.ps_v_mm, "ps_v_mm");
+    r.line_width_px = line_width_on_sensor_px(*r.geometric_line_width_px, blur_px);
     r.peak_sigma_v_px = peak_sigma_v_px(in.detector, *r.line_width_px, in.snr);
     r.peak_sigma_z_mm = peak_sigma_z_mm(*r.peak_sigma_v_px, in.ps_v_mm, beta);
-    // The best width: a grid search (89 widths, the curve has one minimum between the bias' fall
-    // and the noise's rise, DESIGN.md "Stripe noise from physics"); seen width = w cos(beta) on a
-    // flat part at the working point, so the width at the part is w_px ps_v / cos(beta).
-    double best_w = kBestLineWidthMinPx, best_sv = peak_sigma_v_px(in.detector, best_w, in.snr);
-    for (double w = kBestLineWidthMinPx + kBestLineWidthStepPx; w <= kBestLineWidthMaxPx + 1e-9; w += kBestLineWidthStepPx) {
-      const double sv = peak_sigma_v_px(in.detector, w, in.snr);
-      if (sv < best_sv) best_w = w, best_sv = sv;
+    // The best width: a grid search over the geometric width (89 widths, each seen with the blur;
+    // the curve has one minimum between the bias' fall and the noise's rise, DESIGN.md "Stripe
+    // noise from physics"); seen width = w cos(beta) on a flat part at the working point, so the
+    // width at the part is w_px ps_v / cos(beta).
+    double best_g = kBestLineWidthMinPx, best_sv = peak_sigma_v_px(in.detector, line_width_on_sensor_px(best_g, blur_px), in.snr);
+    for (double g = kBestLineWidthMinPx + kBestLineWidthStepPx; g <= kBestLineWidthMaxPx + 1e-9; g += kBestLineWidthStepPx) {
+      const double sv = peak_sigma_v_px(in.detector, line_width_on_sensor_px(g, blur_px), in.snr);
+      if (sv < best_sv) best_g = g, best_sv = sv;
     }
-    r.best_line_width_px = best_w;
+    r.best_line_width_px = line_width_on_sensor_px(best_g, blur_px);
     r.best_peak_sigma_v_px = best_sv;
     r.best_peak_sigma_z_mm = peak_sigma_z_mm(best_sv, in.ps_v_mm, beta);
-    r.best_line_width_mm = best_w * in.ps_v_mm / line_width_seen_mm(1.0, beta);
+    r.best_line_width_mm = best_g * in.ps_v_mm / line_width_seen_mm(1.0, beta);
   }
   const double peak = r.peak_sigma_z_mm.value_or(0), speckle = r.speckle_sigma_z_mm.value_or(0);
   r.binding = binding_limit(in.ps_z_mm, peak, speckle);

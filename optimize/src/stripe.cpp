@@ -16,6 +16,7 @@ calc::WorkingPointNoise stripe_figures(const Pair& pair, const Design& design, c
   in.beta_deg = design.tilt_deg;
   // The pixel footprint at the standoff, as the sizing (paper eq. 16 / VRes, the focused thin lens).
   in.ps_v_mm = calc::footprint_mm(cam.pixel_um * 1e-3, lens.f_mm, design.standoff_mm);
+  in.pixel_um = cam.pixel_um;  // the lens' diffraction blur of the line in these pixels
   in.ps_z_mm = ps_z_mm;
   in.f_number = q.f_number ? *q.f_number : choose_aperture(design, pair, part).f_number;  // the design's N
   in.speckle_contrast = q.speckle_contrast;

@@ -62,7 +62,7 @@ class PointSigma {
     const double w = width_table_ ? width_at(std::sqrt(a2)) : w0_;
     Eigen::Vector3d nrm = R_rig_from_table * normals_[static_cast<std::size_t>(triangle)];
     if (nrm.dot(a) < 0) nrm = -nrm;
-    double w_px = calc::kMinLineWidthPx;
+    double w_px = 0;  // the geometric width (0 where the sheet is tangent or an end is behind the camera)
     const double c2 = nrm.cross(e_).squaredNorm();
     if (c2 > 1e-12) {  // |n x e| > 1e-6: the sheet not tangent to the surface
       const Eigen::Vector3d half = (nrm * nrm.dot(e_) - e_) * (0.5 * w / c2);
@@ -72,11 +72,19 @@ class PointSigma {
         const Eigen::Vector3d P = cam.T_cam_from_rig * p, H = cam.T_cam_from_rig.linear() * half;
         const double za = P.z() + H.z(), zb = P.z() - H.z();
         if (za > 0 && zb > 0)
-          w_px = std::max(calc::kMinLineWidthPx, std::abs(2 * cam.K.fy_px * (H.y() * P.z() - P.y() * H.z()) / (za * zb)));
+          w_px = std::abs(2 * cam.K.fy_px * (H.y() * P.z() - P.y() * H.z()) / (za * zb));
       } else {
         w_px = distorted_width_px(cam, p, half);
       }
     }
+    // The lens' blur in quadrature, floored (calc::line_width_on_sensor_px): diffraction, and with
+    // an aperture the depth of field's blur circle c (its Gaussian's 1/e^2 width c).
+    double blur2 = k.blur2_px2;
+    if (cam.f_number) {
+      const double c = cam.blur_px(cam.T_cam_from_rig * p);
+      blur2 += c * c;
+    }
+    w_px = std::max(calc::kMinLineWidthPx, std::sqrt(w_px * w_px + blur2));
     const double sv_peak = k.peak(w_px);
     const double sv_speckle = sz_speckle / g;
     const double sv = std::sqrt(sv_peak * sv_peak + sv_speckle * sv_speckle);
@@ -90,7 +98,8 @@ class PointSigma {
     double speckle_k;       // C lambda / (pi f / N), mm: sigma_z,speckle = speckle_k dist / sin(theta)
     double dist_min2_mm2;   // (f / N / 2)^2: a point this close to the pupil has sin u_obs >= 1
     calc::PeakSigmaCurve peak;  // the peak detector's sigma_v over the width, at the camera's snr
-    bool distorted;
+    double blur2_px2;       // the lens' blur (1/e^2 full width, calc::diffraction_width_px) squared
+    bool distorted;  // lens distortion or a tilted sensor: the width through image_from_camera
   };
   // sin(1e-9)^2: the triangulation angle theta within 1e-9 rad of 0 or pi has no speckle term
   static constexpr double kSin2Min = 1e-18;
@@ -98,6 +107,7 @@ class PointSigma {
   // The rarer branches, out of line (stripe_sigma.cpp).
   [[noreturn]] void throw_too_near(std::size_t ci, double b2) const;
   double width_at(double dist_mm) const;  // the width table at the distance from the laser
+  // the geometric width through the distortion; 0 where an end is behind the camera
   static double distorted_width_px(const CameraModel& cam, const Eigen::Vector3d& p, const Eigen::Vector3d& half);
 
   const std::vector<CameraModel>& cameras_;

@@ -13,6 +13,7 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
+#include "lts/calc/stripe_noise.hpp"
 #include "lts/sim/noise.hpp"
 
 namespace lts::sim {
@@ -69,6 +70,7 @@ StripeSpec stripe_spec(const Scene& scene, const catalog::Catalog& devices) {
     StripeCamera sc;
     sc.pixel_um = c.pixel_um;
     if (c.lens && c.lens->f_number_min > 0) sc.f_number = c.lens->f_number_min;
+    if (c.f_number) sc.f_number = *c.f_number;  // the camera's aperture (DESIGN.md "Optics"), as the physics noise
     if (c.device) {
       if (auto q = qe_at(c.device->qe_pct, s.laser.wavelength_nm)) sc.qe = *q;
       if (c.device->full_well_e) sc.full_well_e = *c.device->full_well_e;
@@ -125,9 +127,15 @@ ColumnProfile column_profile(const Observation& o, const std::vector<CameraModel
     sigma_geom_px = std::abs(dv);
   }
   // Diffraction: the Airy core as a Gaussian of sigma = 0.21 lambda / NA, NA = 1 / (2 N) (Zhang,
-  // Zerubia & Olivo-Marin, Applied Optics 46(10), 2007): 0.42 lambda N on the sensor.
+  // Zerubia & Olivo-Marin, Applied Optics 46(10), 2007): 0.42 lambda N on the sensor, the physics
+  // noise model's blur (calc::diffraction_sigma_px, one function for both).
   const double pixel_um = sc.pixel_um > 0 ? sc.pixel_um : 5.0;
-  const double sigma_blur_px = 0.42 * spec.laser.wavelength_nm * 1e-3 * sc.f_number / pixel_um;
+  // With an aperture (DESIGN.md "Optics") the depth of field's blur circle, diameter c: a uniform
+  // disc, whose Gaussian equivalent has sigma c / 4 (the disc's variance per axis, c^2 / 16), as
+  // the physics noise model adds it (calc::line_width_on_sensor_px).
+  const double sigma_diffraction_px = calc::diffraction_sigma_px(spec.laser.wavelength_nm, sc.f_number, pixel_um);
+  const double sigma_defocus_px = cam.f_number ? 0.25 * cam.blur_px(cam.T_cam_from_rig * p) : 0.0;
+  const double sigma_blur_px = std::hypot(sigma_diffraction_px, sigma_defocus_px);
   ColumnProfile prof;
   prof.v_px = o.uv.y();
   prof.sigma_px = std::max(std::hypot(sigma_geom_px, sigma_blur_px), 0.05);

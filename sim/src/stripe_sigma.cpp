@@ -131,9 +131,14 @@ detail::PointSigma::PointSigma(const std::vector<CameraModel>& cameras, const La
     const double pupil = pc.f_mm / pc.f_number;
     // sigma_z = C lambda / (2 pi sin u_obs sin theta) with sin u_obs = (f / N) / (2 dist)
     // (Dorsch et al. 1994; calc::speckle_sigma_z_mm, calc::speckle_sin_u_obs)
+    // The lens' diffraction blur of the line, a per-camera constant (its square).
+    const double blur_px = calc::diffraction_width_px(ph.wavelength_used_nm, pc.f_number, cameras[c].pitch_mm * 1e3);
     pcs_.push_back({cameras[c].centre_rig(), ph.speckle_contrast * ph.wavelength_used_nm * 1e-6 / (M_PI * pupil),
                     0.25 * pupil * pupil, calc::PeakSigmaCurve(detector, pc.snr),  // checks the snr
-                    !cameras[c].K.distortion.is_zero()});
+                    blur_px * blur_px,
+                    // the closed-form width is the untilted pinhole's: a distorted or a tilted
+                    // (Scheimpflug) sensor projects both ends through image_from_camera
+                    !cameras[c].K.distortion.is_zero() || cameras[c].K.tilt.on});
   }
   width_table_ = !ph.line_width_vs_distance.empty();
   w0_ = calc::line_width_at_mm(ph.line_width_used_mm, ph.line_width_vs_distance, 0.0);  // checks
@@ -153,7 +158,7 @@ double detail::PointSigma::distorted_width_px(const CameraModel& cam, const Eige
                                               const Eigen::Vector3d& half) {
   const auto va = cam.K.image_from_camera(cam.T_cam_from_rig * (p + half));
   const auto vb = cam.K.image_from_camera(cam.T_cam_from_rig * (p - half));
-  return va && vb ? std::max(calc::kMinLineWidthPx, std::abs(va->y() - vb->y())) : calc::kMinLineWidthPx;
+  return va && vb ? std::abs(va->y() - vb->y()) : 0.0;
 }
 
 void detail::stripe_sigma_quantiles(ScanResult& r) {

@@ -221,6 +221,57 @@ TEST_CASE("the line's width: datasheet table and the width seen at an incidence"
   CHECK_THROWS_AS(line_width_seen_mm(1.0, 30 * kDeg, 90 * kDeg), std::invalid_argument);
 }
 
+// The Airy pattern's line-spread function (the PSF of a circular pupil integrated along the line),
+// in units of lambda N on the sensor: the inverse transform of the incoherent OTF's section, the
+// circular pupil's MTF 2/pi (acos nu - nu sqrt(1 - nu^2)) with nu the frequency over the cut-off
+// 1 / (lambda N) (Goodman, Introduction to Fourier Optics, 3rd ed., eq. 6-32):
+// L(y) = 2 int_0^1 MTF(nu) cos(2 pi nu y) dnu (midpoint rule, 4000 nodes; L(0) = 8 / (3 pi)).
+double airy_lsf(double y) {
+  constexpr int n = 4000;
+  double s = 0;
+  for (int i = 0; i < n; ++i) {
+    const double nu = (i + 0.5) / n;
+    s += 2 / std::numbers::pi * (std::acos(nu) - nu * std::sqrt(1 - nu * nu)) * std::cos(2 * std::numbers::pi * nu * y);
+  }
+  return 2 * s / n;
+}
+
+TEST_CASE("the lens' diffraction blur: 0.42 lambda N against a Gaussian fitted to the Airy line-spread function") {
+  CHECK(airy_lsf(0) == doctest::Approx(8 / (3 * std::numbers::pi)).epsilon(1e-6).scale(0));
+  // Least squares of A exp(-y^2 / 2 s^2) to L over |y| <= 2 lambda N (the core and the first two
+  // rings; symmetric, so y >= 0), A in closed form for each s, s by a grid of 1e-4: measured
+  // 0.4184 (0.4171 over |y| <= 1.22, the first dark ring), within 1 % of the 0.42 the model takes.
+  std::vector<double> y, L;
+  for (int i = 0; i <= 400; ++i) y.push_back(2.0 * i / 400), L.push_back(airy_lsf(y.back()));
+  double best_s = 0, best_e = 1e300;
+  for (double s = 0.30; s < 0.60; s += 1e-4) {
+    double gg = 0, gl = 0;
+    std::vector<double> g(y.size());
+    for (std::size_t i = 0; i < y.size(); ++i) g[i] = std::exp(-y[i] * y[i] / (2 * s * s)), gg += g[i] * g[i], gl += g[i] * L[i];
+    double e = 0;
+    for (std::size_t i = 0; i < y.size(); ++i) e += (gl / gg * g[i] - L[i]) * (gl / gg * g[i] - L[i]);
+    if (e < best_e) best_e = e, best_s = s;
+  }
+  CAPTURE(best_s);
+  CHECK(std::abs(best_s / kAiryGaussSigmaPerLambdaN - 1) < 0.01);
+  // By hand: 660 nm, N 8, 5 um pixels: sigma = 0.42 x 0.66 x 8 / 5 = 0.44352 px, the 1/e^2 full
+  // width 4 sigma = 1.77408 px; the blade's E55 at N 4 (9.5 um): 1.68 x 0.66 x 4 / 9.5 = 0.466863 px.
+  CHECK(diffraction_sigma_px(660, 8, 5) == doctest::Approx(0.44352).epsilon(1e-12).scale(0));
+  CHECK(diffraction_width_px(660, 8, 5) == doctest::Approx(1.77408).epsilon(1e-12).scale(0));
+  CHECK(diffraction_width_px(660, 4, 9.5) == doctest::Approx(1.68 * 0.66 * 4 / 9.5).epsilon(1e-12).scale(0));
+  CHECK_THROWS_AS(diffraction_width_px(0, 8, 5), std::invalid_argument);
+  CHECK_THROWS_AS(diffraction_width_px(660, -1, 5), std::invalid_argument);
+  CHECK_THROWS_AS(diffraction_width_px(660, 8, 0), std::invalid_argument);
+  // The width seen: the variances of the two Gaussians add (3-4-5), the floor below kMinLineWidthPx,
+  // no blur leaves the geometric width.
+  CHECK(line_width_on_sensor_px(3, 4) == doctest::Approx(5).epsilon(1e-15).scale(0));
+  CHECK(line_width_on_sensor_px(1.33, 0) == 1.33);
+  CHECK(line_width_on_sensor_px(0.1, 0) == kMinLineWidthPx);
+  CHECK(line_width_on_sensor_px(0, 1.77408) == 1.77408);
+  CHECK_THROWS_AS(line_width_on_sensor_px(-1, 1), std::invalid_argument);
+  CHECK_THROWS_AS(line_width_on_sensor_px(1, std::nan("")), std::invalid_argument);
+}
+
 TEST_CASE("light budget snr and the binding limit") {
   // 0.5 x 10 000 e- = 5000 e-: 5000 / sqrt(5000 + 100) = 70.0140
   CHECK(snr_from_light_budget({}) == doctest::Approx(70.0140).epsilon(1e-5).scale(0));
@@ -267,6 +318,50 @@ TEST_CASE("working point: the line width that would leave the peak detector its 
   const double beta = 31.29 * kDeg;
   CHECK(*r.best_line_width_mm == doctest::Approx(*r.best_line_width_px * in.ps_v_mm / std::cos(beta)).epsilon(1e-12).scale(0));
   CHECK(*r.best_peak_sigma_z_mm == doctest::Approx(*r.best_peak_sigma_v_px * in.ps_v_mm / std::sin(beta)).epsilon(1e-12).scale(0));
+}
+
+TEST_CASE("working point: the lens' diffraction blur widens the line seen, and the best width is searched with it") {
+  // The same E55 design at N 8 with its 9.5 um pixels: the blur 1.68 x 0.66 x 8 / 9.5 = 0.933726 px
+  // (1/e^2 full width, 660 nm), the 1.3253 px line seen sqrt(1.3253^2 + 0.9337^2) = 1.6212 px wide; the
+  // best width searched here over a fine grid of geometric widths, each seen with the blur.
+  WorkingPointNoiseInputs in;
+  in.f_mm = 16;
+  in.d_mm = 287.5;
+  in.beta_deg = 31.29;
+  in.ps_v_mm = 9.5e-3 * (287.5 - 16) / 16;
+  in.ps_z_mm = 0.0199;
+  in.line_width_mm = 0.25;
+  in.snr = 70;
+  in.wavelength_nm = 660;
+  in.f_number = 8;
+  const WorkingPointNoise flat = working_point_noise(in);  // no pixel: no blur (as before)
+  CHECK_FALSE(flat.blur_width_px);
+  in.pixel_um = 9.5;
+  const WorkingPointNoise r = working_point_noise(in);
+  const double beta = 31.29 * kDeg;
+  const double geom = 0.25 * std::cos(beta) / in.ps_v_mm, blur = 1.68 * 0.66 * 8 / 9.5;
+  REQUIRE(r.blur_width_px);
+  CHECK(*r.blur_width_px == doctest::Approx(blur).epsilon(1e-12).scale(0));
+  CHECK(*r.geometric_line_width_px == doctest::Approx(geom).epsilon(1e-12).scale(0));
+  CHECK(*flat.line_width_px == doctest::Approx(geom).epsilon(1e-12).scale(0));
+  CHECK(*r.line_width_px == doctest::Approx(std::sqrt(geom * geom + blur * blur)).epsilon(1e-12).scale(0));
+  CHECK(*r.line_width_px == doctest::Approx(1.6212).epsilon(1e-4).scale(0));
+  CHECK(*r.peak_sigma_v_px == doctest::Approx(peak_sigma_v_px(PeakDetector::centre_of_gravity, *r.line_width_px, 70))
+                                  .epsilon(1e-12).scale(0));
+  CHECK(*r.peak_sigma_v_px < *flat.peak_sigma_v_px);  // the blur unlocks the pixels a little
+  double fine_g = 0, fine_sv = 1e300;
+  for (int i = 0; i <= 2200; ++i) {
+    const double g = 1.0 + 0.005 * i;
+    const double sv = peak_sigma_v_px(PeakDetector::centre_of_gravity, std::hypot(g, blur), 70);
+    if (sv < fine_sv) fine_sv = sv, fine_g = g;
+  }
+  CAPTURE(fine_g);
+  CHECK(*r.best_peak_sigma_v_px >= fine_sv * (1 - 1e-12));
+  CHECK(*r.best_peak_sigma_v_px <= fine_sv * 1.02);
+  // the width seen includes the blur; the width at the part is the geometric one's
+  const double best_g = *r.best_line_width_mm * std::cos(beta) / in.ps_v_mm;
+  CHECK(std::abs(best_g - fine_g) <= 0.125);
+  CHECK(*r.best_line_width_px == doctest::Approx(std::sqrt(best_g * best_g + blur * blur)).epsilon(1e-9).scale(0));
 }
 
 TEST_CASE("PeakSigmaCurve: peak_sigma_v_px at one detector and snr, tabulated") {

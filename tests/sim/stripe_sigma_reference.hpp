@@ -2,8 +2,9 @@
 // An oracle for Simulator::stripe_sigma (DESIGN.md "Stripe noise from physics"): each point's
 // sigma written the plain way, every term through the calc closed form it names
 // (calc::speckle_sin_u_obs, calc::speckle_sigma_z_mm, calc::line_width_at_mm,
-// calc::Intrinsics::image_from_camera, calc::PeakSigmaCurve) at every point, the normal from the
-// triangle's vertices, nothing precomputed. It is the simulator's first implementation (before the
+// calc::Intrinsics::image_from_camera, calc::diffraction_width_px, calc::line_width_on_sensor_px,
+// calc::PeakSigmaCurve) at every point, the normal from the triangle's vertices, nothing
+// precomputed. It is the simulator's first implementation (before the
 // per-call constants of 2026-12-22), kept here so that tests/sim/test_stripe_sigma.cpp can check
 // the fast one against it bit for bit and bench/bench_noise_models.cpp can time both in one run.
 // Needs sim/src on the include path (the triangulation's private header).
@@ -69,7 +70,7 @@ inline ReferenceSigma reference_stripe_sigma(const sim::Simulator& simulator, co
                                               (p - laser.origin_rig).norm());
       Eigen::Vector3d nrm = pose.T_rig_from_table.linear() * part.triangle_normal(o.triangle);
       if (nrm.dot(to_laser) < 0) nrm = -nrm;
-      double w_px = calc::kMinLineWidthPx;
+      double w_px = 0;  // the geometric width
       const Eigen::Vector3d L = nrm.cross(e);
       if (L.norm() > 1e-9) {
         const Eigen::Vector3d t = nrm.cross(L.normalized()).normalized();
@@ -78,9 +79,12 @@ inline ReferenceSigma reference_stripe_sigma(const sim::Simulator& simulator, co
           const Eigen::Vector3d half = t * (0.5 * w / te);
           const auto a = cam.K.image_from_camera(cam.T_cam_from_rig * (p + half));
           const auto b = cam.K.image_from_camera(cam.T_cam_from_rig * (p - half));
-          if (a && b) w_px = std::max(calc::kMinLineWidthPx, std::abs(a->y() - b->y()));
+          if (a && b) w_px = std::abs(a->y() - b->y());
         }
       }
+      // seen with the lens' diffraction blur and, with an aperture, the blur circle (DESIGN.md "Optics")
+      w_px = calc::line_width_on_sensor_px(w_px, calc::diffraction_width_px(ph.wavelength_used_nm, pc.f_number, cam.pitch_mm * 1e3),
+                                           cam.f_number ? cam.blur_px(cam.T_cam_from_rig * p) : 0.0);
       const double sv_peak = peak[static_cast<std::size_t>(o.camera)](w_px);
       const double sv_speckle = sz_speckle / g;
       const double sv = std::sqrt(sv_peak * sv_peak + sv_speckle * sv_speckle);

@@ -14,6 +14,7 @@
 #include "lts/sim/noise.hpp"
 #include "lts/sim/scene.hpp"
 #include "lts/sim/simulator.hpp"
+#include "lts/sim/stripe_image.hpp"
 #include "scan_fixture.hpp"
 #include "stripe_sigma_reference.hpp"
 
@@ -39,6 +40,16 @@ double central_median(const sim::ScanResult& r, const sim::Trajectory& traj, con
 const std::string kPhysics =
     "[noise]\nmodel = \"physics\"\nwavelength_nm = 660\nf_number = 8\nline_width_mm = 0.2\npeak = \"gauss\"\n";
 
+// The plate rolled roll_deg about y under the paper's camera at 150 mm, 30 deg, with camera_extra
+// in its [[camera]] and noise as its [noise].
+std::string rolled_plate(double roll_deg, const std::string& camera_extra, const std::string& noise) {
+  return "[part]\nmesh = \"plate.obj\"\nrotate_deg = [0, " + std::to_string(roll_deg) + ", 0]\n"
+         "[[laser]]\norigin_mm = [0, 0, 400]\nfan_deg = 30\nsamples = 1024\n"
+         "[[camera]]\nhres = 1280\nvres = 1024\npixel_um = 6.875\nf_mm = 50\nstandoff_mm = 150\ntilt_deg = 30\n"
+         "side = \"-y\"\ntarget_mm = [0, 0, 10]\n" + camera_extra +
+         "[motion]\nspeed_mm_s = 20\nframe_rate_hz = 100\nstart_mm = -5\nend_mm = 5\n" + noise;
+}
+
 }  // namespace
 
 TEST_CASE("physics noise: speckle and the peak detector at the plate's working point, by the closed forms") {
@@ -46,9 +57,12 @@ TEST_CASE("physics noise: speckle and the peak detector at the plate's working p
   // laser: theta = beta, sin u_obs = (50 / 8) / 300, the pixel footprint of the lens focused at d (DESIGN.md
   // "Optics") ps_v = (d - f) pixel / f = 0.01375 mm, the height per pixel g = ps_v / sin beta =
   // 0.0275 mm, the 0.2 mm line seen 0.2 cos 30 / ps_v = 12.597 px wide.
+  // The lens' diffraction blur, 1.68 lambda N / pixel = 1.68 x 0.66 x 8 / 6.875 = 1.29024 px
+  // (1/e^2 full width), in quadrature: 12.663 px.
   const double speckle = calc::speckle_sigma_z_mm(660, (50.0 / 8.0) / 300.0, 30 * kDeg);  // 10.08 um
   const double ps_v = (150 - 50) * 6.875e-3 / 50, g = ps_v / std::sin(30 * kDeg);
-  const double w_px = 0.2 * std::cos(30 * kDeg) / ps_v;
+  const double blur_px = 1.68 * 0.66 * 8 / 6.875;
+  const double w_px = std::hypot(0.2 * std::cos(30 * kDeg) / ps_v, blur_px);
   SUBCASE("speckle alone (a noiseless detector: snr 1e9)") {
     const sim::Scene scene = test::scene_from(test::plate_scene(150, 30, "", kPhysics + "snr = 1e9\n"));
     test::Run run = test::run_scene(scene);
@@ -93,6 +107,25 @@ TEST_CASE("physics noise: speckle and the peak detector at the plate's working p
     const auto ideal = run.prepared.simulator->measure(run.result, run.prepared.cameras, run.prepared.laser,
                                                        run.prepared.trajectory, analytic, 3);
     CHECK(ideal[0].uv.y() == run.result.observations[0].uv.y());
+  }
+  SUBCASE("a line narrower than the blur: 0.01 mm, centre of gravity, no speckle") {
+    // geometric 0.01 cos 30 / ps_v = 0.62984 px, seen sqrt(0.62984^2 + 1.29024^2) = 1.43577 px;
+    // without the blur (the model before) sigma_v would be that of the 0.63 px line, 0.27 px
+    // against 0.21 px
+    const std::string narrow = "[noise]\nmodel = \"physics\"\nwavelength_nm = 660\nf_number = 8\n"
+                               "line_width_mm = 0.01\npeak = \"cog\"\nspeckle_contrast = 0\nsnr = 70\n";
+    const sim::Scene scene = test::scene_from(test::plate_scene(150, 30, "", narrow));
+    test::Run run = test::run_scene(scene);
+    run.prepared.simulator->stripe_sigma(run.result, run.prepared.cameras, run.prepared.laser,
+                                         run.prepared.trajectory, scene.noise);
+    const double geom = 0.01 * std::cos(30 * kDeg) / ps_v, seen = std::hypot(geom, blur_px);
+    CHECK(seen == doctest::Approx(1.43577).epsilon(1e-5).scale(0));
+    const double sv = calc::peak_sigma_v_px(calc::PeakDetector::centre_of_gravity, seen, 70);
+    const double sv_geom = calc::peak_sigma_v_px(calc::PeakDetector::centre_of_gravity, geom, 70);
+    CAPTURE(sv);
+    CAPTURE(sv_geom);
+    CHECK(sv < 0.9 * sv_geom);
+    CHECK(central_median(run.result, run.prepared.trajectory, run.result.sigma_v_px) == doctest::Approx(sv).epsilon(0.01).scale(0));
   }
 }
 
@@ -236,6 +269,19 @@ TEST_CASE("physics noise: the per-point sigma equals the plain per-point closed 
         sim::read_scene(std::string(LTS_SOURCE_DIR) + "/examples/step_block_step.toml", catalog::Catalog::builtin());
     CHECK(check_against_reference(scene, physics_noise(scene, "zero", 0.05, 30), 2) > 1000);
     CHECK(check_against_reference(scene, physics_noise(scene, "gauss", 0.4, 30), 2) > 1000);
+    // the floor: a wavelength of 1e-3 nm leaves a blur of 2.5e-6 px, the 0.05 mm line under a pixel
+    sim::NoiseSpec z = physics_noise(scene, "zero", 0.02, 30);
+    z.physics.wavelength_used_nm = 1e-3;
+    CHECK(check_against_reference(scene, z, 2) > 1000);
+  }
+  const std::string noise = "[noise]\nmodel = \"physics\"\nwavelength_nm = 660\nf_number = 4\nline_width_mm = 0.02\n";
+  SUBCASE("an aperture: the blur circle per point") {
+    const sim::Scene a = test::scene_from(rolled_plate(0.5, "f_number = 4\nfocus_mm = 150.4\nblur_max_px = 8\n", noise));
+    CHECK(check_against_reference(a, a.noise, 1) > 10000);
+  }
+  SUBCASE("an aperture on a Scheimpflug sensor (the tilt's projection of the width, its blur circle)") {
+    const sim::Scene b = test::scene_from(rolled_plate(2, "f_number = 4\nblur_max_px = 8\nscheimpflug_deg = 20\n", noise));
+    CHECK(check_against_reference(b, b.noise, 1) > 1000);
   }
   SUBCASE("two cameras (the blade, both sides)") {
     const sim::Scene scene =
@@ -335,4 +381,131 @@ TEST_CASE("physics noise: the scan's own sigma throws as stripe_sigma does, and 
   CHECK(e0.bytes_per_point == 72);
   CHECK(ea.bytes_per_point == 72);
   CHECK(ep.bytes_per_point == 80);
+}
+
+TEST_CASE("physics noise: a narrow line's sigma_v, the lens blur included, against the rendered stripe's detection error") {
+  // The plate rolled 2 deg about y, so that the line crosses the rows (about 60 px of v over the
+  // columns) and the points' sub-pixel phases spread over the pixel, as the model's sigma_v assumes;
+  // the paper's camera at 150 mm, 30 deg; a 0.01 mm line (0.63 px geometric), 660 nm, N 16: the
+  // blur 1.68 x 0.66 x 16 / 6.875 = 2.58 px. The stripe rendered (lts-sim --peaks) with the same
+  // line, aperture and signal (the peak 0.5 of a 10 000 e- well, 10 e- read noise: snr 70.0, the
+  // physics model's light budget) and found by the centre of gravity: the rms of the detected v
+  // less the ideal, against the rms of the model's sigma_v (speckle off, C = 0). The model before
+  // (the geometric width alone; here a wavelength of 1e-6 nm, which enters only the blur when C = 0)
+  // is measured beside it.
+  const std::string toml =
+      "[part]\nmesh = \"plate.obj\"\nrotate_deg = [0, 2, 0]\n"
+      "[[laser]]\norigin_mm = [0, 0, 400]\nfan_deg = 30\nsamples = 1024\n"
+      "[[camera]]\nhres = 1280\nvres = 1024\npixel_um = 6.875\nf_mm = 50\nstandoff_mm = 150\ntilt_deg = 30\n"
+      "side = \"-y\"\ntarget_mm = [0, 0, 10]\n"
+      "[motion]\nspeed_mm_s = 20\nframe_rate_hz = 100\nstart_mm = -5\nend_mm = 5\n"
+      "[noise]\nmodel = \"physics\"\nwavelength_nm = 660\nf_number = 16\nline_width_mm = 0.01\npeak = \"cog\"\n"
+      "speckle_contrast = 0\n";
+  const sim::Scene scene = test::scene_from(toml);
+  test::Run run = test::run_scene(scene);
+  const auto& pr = run.prepared;
+  REQUIRE(run.result.observations.size() > 20000);
+  sim::StripeSpec stripe = sim::stripe_spec(scene, catalog::Catalog::builtin());
+  stripe.laser.line_width_mm = 0.01;
+  stripe.laser.width_vs_distance.clear();
+  stripe.laser.wavelength_nm = 660;
+  stripe.cameras[0].f_number = 16;
+  stripe.cameras[0].full_well_e = 10000;
+  stripe.cameras[0].read_noise_e = 10;
+  stripe.cameras[0].bit_depth = 16;  // no quantisation of note
+  stripe.peak_electrons = 5000;
+  const std::vector<double> v =
+      sim::detect_lines(run.result, pr.cameras, pr.laser, pr.trajectory, *pr.simulator, stripe, calc::PeakDetector::centre_of_gravity, 1);
+  auto model_rms = [&](const sim::NoiseSpec& z) {
+    sim::ScanResult r = run.result;
+    pr.simulator->stripe_sigma(r, pr.cameras, pr.laser, pr.trajectory, z);
+    double s2 = 0;
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < r.sigma_v_px.size(); ++i)
+      if (std::isfinite(v[i]) && r.sigma_v_px[i] > 0) s2 += double(r.sigma_v_px[i]) * r.sigma_v_px[i], ++n;
+    REQUIRE(n > 20000);
+    return std::sqrt(s2 / double(n));
+  };
+  double s2 = 0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    if (!std::isfinite(v[i])) continue;
+    const double e = v[i] - run.result.observations[i].uv.y();
+    s2 += e * e;
+    ++n;
+  }
+  REQUIRE(n > 20000);
+  const double rendered = std::sqrt(s2 / double(n));
+  const double model = model_rms(scene.noise);
+  sim::NoiseSpec geometric_only = scene.noise;
+  geometric_only.physics.wavelength_used_nm = 1e-6;
+  const double before = model_rms(geometric_only);
+  MESSAGE("rendered rms " << rendered << " px, model with the blur " << model << " px, geometric width alone " << before
+                          << " px");
+  // measured: rendered 0.0618 px, the model 0.0616 px (0.2 % off), the geometric width alone 0.246 px
+  CHECK(std::abs(model / rendered - 1) < 0.05);
+  CHECK(std::abs(before / rendered - 1) > 0.5);
+}
+
+
+TEST_CASE("physics noise: the depth of field's blur circle in the line width, against the rendered stripe") {
+  // The camera's aperture N 4 focused 0.4 mm beyond the plate's centre (focus_mm 150.4), the plate
+  // rolled 0.5 deg: each point's blur circle c = f^2 |z - d| / (N z (d - f)) / pixel (thin lens,
+  // calc::blur_circle_mm) is 0.5-5 px across the columns (blur_max_px 8 keeps them all), against a
+  // geometric 0.63 px and a diffraction 1.68 x 0.66 x 4 / 6.875 = 0.645 px. The model (c's
+  // Gaussian equivalent: sigma c / 4) against the rendered stripe, which blurs alike; and the model
+  // without the blur circle (the cameras' aperture removed for the sigma alone).
+  const sim::Scene scene = test::scene_from(rolled_plate(
+      0.5, "f_number = 4\nfocus_mm = 150.4\nblur_max_px = 8\n",
+      "[noise]\nmodel = \"physics\"\nwavelength_nm = 660\nf_number = 4\nline_width_mm = 0.01\npeak = \"cog\"\n"
+      "speckle_contrast = 0\n"));
+  test::Run run = test::run_scene(scene);
+  const auto& pr = run.prepared;
+  REQUIRE(run.result.observations.size() > 20000);
+  CHECK(run.result.metrics.out_of_focus == 0);
+  sim::StripeSpec stripe = sim::stripe_spec(scene, catalog::Catalog::builtin());
+  stripe.laser.line_width_mm = 0.01;
+  stripe.laser.width_vs_distance.clear();
+  stripe.laser.wavelength_nm = 660;
+  stripe.cameras[0].f_number = 4;
+  stripe.cameras[0].full_well_e = 10000;
+  stripe.cameras[0].read_noise_e = 10;
+  stripe.cameras[0].bit_depth = 16;
+  stripe.peak_electrons = 5000;
+  const std::vector<double> v =
+      sim::detect_lines(run.result, pr.cameras, pr.laser, pr.trajectory, *pr.simulator, stripe, calc::PeakDetector::centre_of_gravity, 1);
+  auto model_rms = [&](const std::vector<sim::CameraModel>& cams) {
+    sim::ScanResult r = run.result;
+    pr.simulator->stripe_sigma(r, cams, pr.laser, pr.trajectory, scene.noise);
+    double s2 = 0;
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < r.sigma_v_px.size(); ++i)
+      if (std::isfinite(v[i]) && r.sigma_v_px[i] > 0) s2 += double(r.sigma_v_px[i]) * r.sigma_v_px[i], ++n;
+    REQUIRE(n > 20000);
+    return std::sqrt(s2 / double(n));
+  };
+  double s2 = 0, c_min = 1e300, c_max = 0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    const sim::Observation& o = run.result.observations[i];
+    const double c = pr.cameras[0].blur_px(pr.cameras[0].T_cam_from_rig *
+                                           (pr.trajectory.frames[o.frame].T_rig_from_table * o.ideal_table));
+    c_min = std::min(c_min, c), c_max = std::max(c_max, c);
+    if (!std::isfinite(v[i])) continue;
+    s2 += (v[i] - o.uv.y()) * (v[i] - o.uv.y());
+    ++n;
+  }
+  REQUIRE(n > 20000);
+  CAPTURE(c_min);
+  CAPTURE(c_max);
+  CHECK(c_max > 2);
+  const double rendered = std::sqrt(s2 / double(n));
+  const double model = model_rms(pr.cameras);
+  std::vector<sim::CameraModel> pinholes = pr.cameras;
+  for (auto& c : pinholes) c.f_number.reset();
+  const double without = model_rms(pinholes);
+  MESSAGE("rendered rms " << rendered << " px, model with the blur circle " << model << " px, without it " << without
+                          << " px; blur circle " << c_min << "-" << c_max << " px");
+  CHECK(std::abs(model / rendered - 1) < 0.1);
+  CHECK(std::abs(without / rendered - 1) > 0.5);
 }

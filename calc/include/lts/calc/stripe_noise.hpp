@@ -53,6 +53,26 @@ double line_width_at_mm(double w0_mm, const std::vector<std::pair<double, double
 // physics".
 double line_width_seen_mm(double width_mm, double theta_rad, double incidence_rad = 0.0);
 
+// The lens' blur of the line on the sensor (DESIGN.md "Stripe noise from physics"). Diffraction:
+// the Airy pattern's core as a Gaussian of sigma = 0.21 lambda / NA (Zhang, Zerubia and
+// Olivo-Marin, Appl. Opt. 46(10), 2007, the paraxial widefield PSF), NA = 1 / (2 N) on the image
+// side, so sigma = kAiryGaussSigmaPerLambdaN lambda N on the sensor (N the F-number, the image at
+// the focal distance; a least-squares Gaussian fit to the line-spread function, the Airy pattern
+// integrated along the line, gives 0.418 lambda N, tests/calc/test_stripe_noise.cpp).
+inline constexpr double kAiryGaussSigmaPerLambdaN = 0.42;
+// Its sigma in pixels, kAiryGaussSigmaPerLambdaN (wavelength_nm 1e-3) f_number / pixel_um, and its
+// 1/e^2 full width, 4 sigma. Throw std::invalid_argument naming the input for a wavelength, F-number
+// or pixel that is not a finite positive number.
+double diffraction_sigma_px(double wavelength_nm, double f_number, double pixel_um);
+double diffraction_width_px(double wavelength_nm, double f_number, double pixel_um);
+// The line's 1/e^2 full width on the sensor: the geometric width (the sheet cut by the surface
+// and projected, px, >= 0), the diffraction blur's (1/e^2 full width, px, >= 0) and the defocus
+// blur circle's diameter c (px, >= 0; its Gaussian equivalent has sigma c / 4, the uniform disc's
+// rms radius c / (2 sqrt 2) being sigma sqrt 2, so its 1/e^2 width is c) in quadrature, the
+// convolution of Gaussians (their variances add): sqrt(g g + (b b + c c)) in that order (the
+// simulator's per-point code computes it so, bit for bit), at least kMinLineWidthPx.
+double line_width_on_sensor_px(double geometric_px, double diffraction_px, double defocus_px = 0.0);
+
 // ---- The peak detector ---------------------------------------------------------------------------
 // The narrowest line the detector model covers (1/e^2 full width, px): a narrower line seen is
 // taken as this wide. At 0.25 px (sigma 1/16 px) nearly all of the line falls in one pixel, and the
@@ -165,7 +185,8 @@ BindingLimit binding_limit(double pixel_ps_z_mm, double peak_sigma_z_mm, double 
 // A flat part under a vertical laser at the design's working point: theta = beta, the distance
 // from the pupil d, the pixel footprint ps_v = COV_V / VRes (DESIGN.md "Calculator"). Speckle
 // needs lambda and N; the peak needs the line width and the snr. What is missing is absent.
-// The widths working_point_noise searches for the best line: 1 to 12 px in steps of 1/8 px.
+// The geometric widths working_point_noise searches for the best line: 1 to 12 px in steps of
+// 1/8 px, each seen with the lens' blur (line_width_on_sensor_px).
 inline constexpr double kBestLineWidthMinPx = 1.0, kBestLineWidthMaxPx = 12.0, kBestLineWidthStepPx = 0.125;
 struct WorkingPointNoiseInputs {
   double f_mm = 0;
@@ -178,18 +199,26 @@ struct WorkingPointNoiseInputs {
   double speckle_contrast = 1.0;
   std::optional<double> line_width_mm;  // 1/e^2 full width at the working point
   double snr = 0;                       // > 0 when line_width_mm is given
+  // The pitch (um) of the pixels ps_v is the footprint of (a colour sensor's channel pitch): with
+  // f_number, the lens' diffraction blur of the line (diffraction_width_px at wavelength_nm, else
+  // kDefaultLaserWavelengthNm of sensor.hpp) widens the line seen; absent, no blur.
+  std::optional<double> pixel_um;
   PeakDetector detector = PeakDetector::centre_of_gravity;
 };
 struct WorkingPointNoise {
   std::optional<double> sin_u_obs;
   std::optional<double> speckle_sigma_z_mm;
-  std::optional<double> line_width_px;  // seen on the sensor
+  std::optional<double> line_width_px;  // seen on the sensor: the geometric width and the blur's
+  std::optional<double> geometric_line_width_px;  // the sheet cut by the part and projected alone
+  std::optional<double> blur_width_px;  // the lens' diffraction blur (1/e^2 full width), with pixel_um
   std::optional<double> peak_sigma_v_px;
   std::optional<double> peak_sigma_z_mm;
   // The line width on the sensor that would leave the detector its least sigma_v at this snr (the
-  // pixel-locking bias falls with the width, the noise grows with it), searched over
-  // kBestLineWidthsPx, with that sigma_v and sigma_z, and the 1/e^2 width at the part that gives it
-  // (line_width_seen_mm inverted): what focusing the laser wider would buy. With line_width_mm.
+  // pixel-locking bias falls with the width, the noise grows with it), searched over the geometric
+  // widths kBestLineWidth*Px each seen with the blur, with that sigma_v and sigma_z, and the 1/e^2
+  // width at the part whose geometric width that is (line_width_seen_mm inverted): what focusing
+  // the laser wider would buy. best_line_width_px is the width seen (the blur's included). With
+  // line_width_mm.
   std::optional<double> best_line_width_px;
   std::optional<double> best_line_width_mm;
   std::optional<double> best_peak_sigma_v_px;

@@ -36,7 +36,7 @@ struct StripeLaser {
 // One camera's side: optics and sensor (defaults where the catalogue publishes nothing).
 struct StripeCamera {
   double pixel_um = 0;
-  double f_number = 4;         // the lens' f_number_min (its widest aperture) when known
+  double f_number = 4;         // the camera's f_number (its aperture), else the lens' f_number_min (its widest)
   double qe = 0.5;             // at the laser's wavelength (catalogue qe_pct, interpolated)
   double full_well_e = 10000;
   double read_noise_e = 5;
