@@ -79,11 +79,7 @@ class PointSigma {
     }
     // The lens' blur in quadrature, floored (calc::line_width_on_sensor_px): diffraction, and with
     // an aperture the depth of field's blur circle c (its Gaussian's 1/e^2 width c).
-    double blur2 = k.blur2_px2;
-    if (cam.f_number) {
-      const double c = cam.blur_px(cam.T_cam_from_rig * p);
-      blur2 += c * c;
-    }
+    const double blur2 = k.aperture ? k.blur2_px2 + defocus2_px2(cam, p) : k.blur2_px2;
     w_px = std::max(calc::kMinLineWidthPx, std::sqrt(w_px * w_px + blur2));
     const double sv_peak = k.peak(w_px);
     const double sv_speckle = sz_speckle / g;
@@ -100,6 +96,7 @@ class PointSigma {
     calc::PeakSigmaCurve peak;  // the peak detector's sigma_v over the width, at the camera's snr
     double blur2_px2;       // the lens' blur (1/e^2 full width, calc::diffraction_width_px) squared
     bool distorted;  // lens distortion or a tilted sensor: the width through image_from_camera
+    bool aperture;   // the camera has an aperture: the point's blur circle widens the line
   };
   // sin(1e-9)^2: the triangulation angle theta within 1e-9 rad of 0 or pi has no speckle term
   static constexpr double kSin2Min = 1e-18;
@@ -107,6 +104,9 @@ class PointSigma {
   // The rarer branches, out of line (stripe_sigma.cpp).
   [[noreturn]] void throw_too_near(std::size_t ci, double b2) const;
   double width_at(double dist_mm) const;  // the width table at the distance from the laser
+  // the blur circle's diameter squared (px^2) at p, CameraModel::blur_px (out of line, so that a
+  // camera without an aperture keeps its registers)
+  [[gnu::noinline, gnu::cold]] static double defocus2_px2(const CameraModel& cam, const Eigen::Vector3d& p);
   // the geometric width through the distortion; 0 where an end is behind the camera
   static double distorted_width_px(const CameraModel& cam, const Eigen::Vector3d& p, const Eigen::Vector3d& half);
 

@@ -104,9 +104,9 @@ Quantiles median_p95(const std::vector<float>& v) {
 
 // The per-call part of PointSigma (point_sigma.hpp): the closed forms of calc/stripe_noise.hpp
 // (the speckle sigma_z, the line's width seen, the peak detector's sigma_v) per point, rearranged
-// so that a point costs four divisions and two square roots and no transcendental function
-// (DESIGN.md "Stripe noise from physics", "How a point is computed"; docs/BENCHMARKS.md
-// 2026-12-22). What does not change from point to point is taken out of the loop, with the calc
+// so that a point costs four divisions and three square roots and no transcendental function (a
+// camera with an aperture adds its blur circle, CameraModel::blur_px, two divisions) (DESIGN.md
+// "Stripe noise from physics", "How a point is computed"; docs/BENCHMARKS.md 2026-12-22). What does not change from point to point is taken out of the loop, with the calc
 // functions' argument checks done once here (a point whose own value would fail one goes through
 // the calc function, which throws naming it, as before). The values agree with the calc
 // functions evaluated at every point to a double's rounding, and the floats stored are the same to
@@ -138,10 +138,15 @@ detail::PointSigma::PointSigma(const std::vector<CameraModel>& cameras, const La
                     blur_px * blur_px,
                     // the closed-form width is the untilted pinhole's: a distorted or a tilted
                     // (Scheimpflug) sensor projects both ends through image_from_camera
-                    !cameras[c].K.distortion.is_zero() || cameras[c].K.tilt.on});
+                    !cameras[c].K.distortion.is_zero() || cameras[c].K.tilt.on, cameras[c].f_number.has_value()});
   }
   width_table_ = !ph.line_width_vs_distance.empty();
   w0_ = calc::line_width_at_mm(ph.line_width_used_mm, ph.line_width_vs_distance, 0.0);  // checks
+}
+
+double detail::PointSigma::defocus2_px2(const CameraModel& cam, const Eigen::Vector3d& p) {
+  const double c = cam.blur_px(cam.T_cam_from_rig * p);
+  return c * c;
 }
 
 void detail::PointSigma::throw_too_near(std::size_t ci, double b2) const {
