@@ -106,8 +106,9 @@ Quantiles median_p95(const std::vector<float>& v) {
 // (the speckle sigma_z, the line's width seen, the peak detector's sigma_v) per point, rearranged
 // so that a point costs four divisions and three square roots and no transcendental function (a
 // camera with an aperture adds its blur circle, CameraModel::blur_px, two divisions) (DESIGN.md
-// "Stripe noise from physics", "How a point is computed"; docs/BENCHMARKS.md 2026-12-22). What does not change from point to point is taken out of the loop, with the calc
-// functions' argument checks done once here (a point whose own value would fail one goes through
+// "Stripe noise from physics", "How a point is computed"; docs/BENCHMARKS.md 2026-12-22). What
+// does not change from point to point is taken out of the loop, with the calc functions'
+// argument checks done once here (a point whose own value would fail one goes through
 // the calc function, which throws naming it, as before). The values agree with the calc
 // functions evaluated at every point to a double's rounding, and the floats stored are the same to
 // the last bit on the tests' scenes and the benchmark's plate (tests/sim/stripe_sigma_reference.hpp
