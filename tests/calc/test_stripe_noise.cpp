@@ -272,6 +272,27 @@ TEST_CASE("the lens' diffraction blur: 0.42 lambda N against a Gaussian fitted t
   CHECK_THROWS_AS(line_width_on_sensor_px(1, std::nan("")), std::invalid_argument);
 }
 
+TEST_CASE("the blur circle's Gaussian equivalent: a uniform disc of diameter c has sigma c / 4 across the line") {
+  // The disc's line-spread function (the disc integrated along the line) is the half-ellipse
+  // sqrt(R^2 - y^2), R = c / 2; its variance, integrated here by the midpoint rule, is R^2 / 4, so
+  // sigma = c / 4 and the Gaussian's 1/e^2 full width 4 sigma = c, what line_width_on_sensor_px
+  // takes the defocus as.
+  const double c = 2.6, R = c / 2;
+  double m0 = 0, m2 = 0;
+  constexpr int n = 200000;
+  for (int i = 0; i < n; ++i) {
+    const double y = -R + (i + 0.5) * 2 * R / n, l = std::sqrt(R * R - y * y);
+    m0 += l, m2 += y * y * l;
+  }
+  const double sigma = std::sqrt(m2 / m0);
+  CHECK(sigma == doctest::Approx(c / 4).epsilon(1e-6).scale(0));
+  CHECK(line_width_on_sensor_px(0, 0, c) == doctest::Approx(4 * sigma).epsilon(1e-6).scale(0));
+  // the three in quadrature: 2^2 + (3^2 + 6^2) = 7^2
+  CHECK(line_width_on_sensor_px(2, 3, 6) == doctest::Approx(7).epsilon(1e-15).scale(0));
+  CHECK(line_width_on_sensor_px(1.5, 0.5, 0) == line_width_on_sensor_px(1.5, 0.5));
+  CHECK_THROWS_AS(line_width_on_sensor_px(1, 1, -1), std::invalid_argument);
+}
+
 TEST_CASE("light budget snr and the binding limit") {
   // 0.5 x 10 000 e- = 5000 e-: 5000 / sqrt(5000 + 100) = 70.0140
   CHECK(snr_from_light_budget({}) == doctest::Approx(70.0140).epsilon(1e-5).scale(0));
