@@ -130,10 +130,10 @@ detail::PointSigma::PointSigma(const std::vector<CameraModel>& cameras, const La
     const PhysicsNoiseSpec::PerCamera& pc = ph.cameras[c];
     (void)calc::speckle_sin_u_obs(pc.f_mm, pc.f_number, 1e300);  // checks f and N
     const double pupil = pc.f_mm / pc.f_number;
-    // sigma_z = C lambda / (2 pi sin u_obs sin theta) with sin u_obs = (f / N) / (2 dist)
-    // (Dorsch et al. 1994; calc::speckle_sigma_z_mm, calc::speckle_sin_u_obs)
     // The lens' diffraction blur of the line, a per-camera constant (its square).
     const double blur_px = calc::diffraction_width_px(ph.wavelength_used_nm, pc.f_number, cameras[c].pitch_mm * 1e3);
+    // sigma_z = C lambda / (2 pi sin u_obs sin theta) with sin u_obs = (f / N) / (2 dist)
+    // (Dorsch et al. 1994; calc::speckle_sigma_z_mm, calc::speckle_sin_u_obs)
     pcs_.push_back({cameras[c].centre_rig(), ph.speckle_contrast * ph.wavelength_used_nm * 1e-6 / (M_PI * pupil),
                     0.25 * pupil * pupil, calc::PeakSigmaCurve(detector, pc.snr),  // checks the snr
                     blur_px * blur_px,
