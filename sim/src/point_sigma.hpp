@@ -119,16 +119,21 @@ class PointSigma {
       // (c2^2 P_z^2 - w^2 d_z^2 / 4), both ends in front of the camera when P_z > s |d_z|, i.e.
       // P_z > 0 and that denominator > 0 (calc::Intrinsics::image_from_camera, paper eqs. 1-2).
       const Lanes den = (c2 * Pz) * (c2 * Pz) - 0.25 * (w * dz) * (w * dz);
-      const auto seen = strip && Pz > 0 && den > 0;
-      t.width_num = seen.select((cam.K.fy_px * w * c2 * (dy * Pz - Py * dz)).abs(), calc::kMinLineWidthPx);
+      const auto seen = strip && Pz > 0 && den > 0;  // else no geometric width (the blur's alone)
+      t.width_num = seen.select((cam.K.fy_px * w * c2 * (dy * Pz - Py * dz)).abs(), 0.0);
       t.width_den = seen.select(den, 1.0);
     } else {
       const Lanes s = 0.5 * w / c2;
       for (int j = 0; j < 2; ++j)
         t.width_num[j] = strip[j] ? projected_width_px(cam, Eigen::Vector3d(Px[j], Py[j], Pz[j]),
                                                        Eigen::Vector3d(dx[j], dy[j], dz[j]) * s[j])
-                                  : calc::kMinLineWidthPx;
+                                  : 0.0;
     }
+    // The lens' blur, in quadrature with the geometric width in finish (calc::line_width_on_sensor_px):
+    // diffraction, and with an aperture the point's blur circle c (its Gaussian's 1/e^2 width c).
+    t.blur2 = Lanes::Constant(k.blur2_px2);
+    if (k.aperture)
+      for (int j = 0; j < 2; ++j) t.blur2[j] += defocus2_px2(cam, Eigen::Vector3d(Px[j], Py[j], Pz[j]));
     t.g = Lanes(ok0 ? g[0] : 0.0, ok1 ? g[1] : 0.0);
     return t;
   }
@@ -140,8 +145,10 @@ class PointSigma {
     // num_s / den_s and num_w / den_w by the one reciprocal of den_s den_w (both are products of
     // a few millimetre-scale squares: far from a double's overflow and underflow).
     const Lanes inv = 1.0 / (t.speckle_den * t.width_den);
-    const Lanes w_raw = t.width_num * t.speckle_den * inv;
-    const Lanes w_px = (w_raw > calc::kMinLineWidthPx).select(w_raw, calc::kMinLineWidthPx);
+    const Lanes w_geom = t.width_num * t.speckle_den * inv;
+    const Lanes w_blur = (w_geom * w_geom + t.blur2).sqrt();
+    // floored (NaN too, as std::max(floor, w) does); a lane without a point reads the floor
+    const Lanes w_px = (w_blur > calc::kMinLineWidthPx && t.g != 0).select(w_blur, calc::kMinLineWidthPx);
     const calc::PeakSigmaCurve& peak = pcs_[ci].peak;
     const Lanes sv_peak(peak(w_px[0]), peak(w_px[1]));
     const Lanes sv = (sv_peak * sv_peak + t.speckle_num * t.width_den * inv).sqrt();
@@ -160,7 +167,9 @@ class PointSigma {
     double speckle_k;       // C lambda / (pi f / N), mm: sigma_z,speckle = speckle_k dist / sin(theta)
     double dist_min2_mm2;   // (f / N / 2)^2: a point this close to the pupil has sin u_obs >= 1
     calc::PeakSigmaCurve peak;  // the peak detector's sigma_v over the width, at the camera's snr
-    bool projected;  // lens distortion or a tilted sensor: the width through the projection
+    double blur2_px2;  // the lens' diffraction blur (1/e^2 full width, calc::diffraction_width_px) squared
+    bool projected;    // lens distortion or a tilted sensor: the width through the projection
+    bool aperture;     // the camera has an aperture: the point's blur circle widens the line
   };
   // sin(1e-9)^2: the triangulation angle theta within 1e-9 rad of 0 or pi has no speckle term
   static constexpr double kSin2Min = 1e-18;
@@ -168,7 +177,11 @@ class PointSigma {
   // The rarer branches, out of line (stripe_sigma.cpp).
   [[noreturn]] void throw_too_near(std::size_t ci, double b2) const;
   double width_at(double dist_mm) const;  // the width table at the distance from the laser
-  // |v(P + half) - v(P - half)| through the camera's projection, camera frame
+  // the blur circle's diameter squared (px^2) at the camera-frame point P, CameraModel::blur_px
+  // (out of line, so that a camera without an aperture keeps its registers)
+  [[gnu::noinline]] static double defocus2_px2(const CameraModel& cam, const Eigen::Vector3d& P);
+  // the geometric width |v(P + half) - v(P - half)| through the camera's projection, camera
+  // frame; 0 where an end is behind the camera
   static double projected_width_px(const CameraModel& cam, const Eigen::Vector3d& P, const Eigen::Vector3d& half);
 
   const std::vector<CameraModel>& cameras_;

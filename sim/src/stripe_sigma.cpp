@@ -101,10 +101,11 @@ Quantiles median_p95(const std::vector<float>& v) {
 
 // The per-call part of PointSigma (point_sigma.hpp): the closed forms of calc/stripe_noise.hpp
 // (the speckle sigma_z, the line's width seen, the peak detector's sigma_v) per point, rearranged
-// so that a point costs one division and one square root and no transcendental function
-// (DESIGN.md "Stripe noise from physics", "How a point is computed"; docs/BENCHMARKS.md
-// 2026-12-22). What does not change from point to point is taken out of the loop, with the calc
-// functions' argument checks done once here (a point whose own value would fail one goes through
+// so that a point costs one division and two square roots and no transcendental function (a
+// camera with an aperture adds its blur circle, CameraModel::blur_px, out of line) (DESIGN.md
+// "Stripe noise from physics", "How a point is computed"; docs/BENCHMARKS.md 2026-12-22). What
+// does not change from point to point is taken out of the loop, with the calc functions'
+// argument checks done once here (a point whose own value would fail one goes through
 // the calc function, which throws naming it, as before). The values agree with the calc
 // functions evaluated at every point to a double's rounding, and the floats stored are the same to
 // the last bit on the tests' scenes and the benchmark's plate (tests/sim/stripe_sigma_reference.hpp
@@ -125,16 +126,26 @@ detail::PointSigma::PointSigma(const std::vector<CameraModel>& cameras, const La
     const PhysicsNoiseSpec::PerCamera& pc = ph.cameras[c];
     (void)calc::speckle_sin_u_obs(pc.f_mm, pc.f_number, 1e300);  // checks f and N
     const double pupil = pc.f_mm / pc.f_number;
+    // The lens' diffraction blur of the line, a per-camera constant (its square).
+    const double blur_px = calc::diffraction_width_px(ph.wavelength_used_nm, pc.f_number, cameras[c].pitch_mm * 1e3);
     // sigma_z = C lambda / (2 pi sin u_obs sin theta) with sin u_obs = (f / N) / (2 dist)
     // (Dorsch et al. 1994; calc::speckle_sigma_z_mm, calc::speckle_sin_u_obs)
     const CameraModel& cam = cameras[c];
     pcs_.push_back({cam.T_cam_from_rig * laser.origin_rig, cam.T_cam_from_rig.linear() * e_rig,
                     ph.speckle_contrast * ph.wavelength_used_nm * 1e-6 / (M_PI * pupil), 0.25 * pupil * pupil,
                     calc::PeakSigmaCurve(detector, calc::PeakNoise{pc.snr, pc.shot_fraction}),  // checks them
-                    !cam.K.distortion.is_zero() || cam.K.tilt.on});
+                    blur_px * blur_px,
+                    // the closed-form width is the untilted pinhole's: a distorted or a tilted
+                    // (Scheimpflug) sensor projects both ends through image_from_camera
+                    !cam.K.distortion.is_zero() || cam.K.tilt.on, cam.f_number.has_value()});
   }
   width_table_ = !ph.line_width_vs_distance.empty();
   w0_ = calc::line_width_at_mm(ph.line_width_used_mm, ph.line_width_vs_distance, 0.0);  // checks
+}
+
+double detail::PointSigma::defocus2_px2(const CameraModel& cam, const Eigen::Vector3d& P) {
+  const double c = cam.blur_px(P);
+  return c * c;
 }
 
 void detail::PointSigma::throw_too_near(std::size_t ci, double b2) const {
@@ -151,7 +162,7 @@ double detail::PointSigma::projected_width_px(const CameraModel& cam, const Eige
                                               const Eigen::Vector3d& half) {
   const auto va = cam.K.image_from_camera(P + half);
   const auto vb = cam.K.image_from_camera(P - half);
-  return va && vb ? std::max(calc::kMinLineWidthPx, std::abs(va->y() - vb->y())) : calc::kMinLineWidthPx;
+  return va && vb ? std::abs(va->y() - vb->y()) : 0.0;
 }
 
 void detail::stripe_sigma_quantiles(ScanResult& r) {
