@@ -486,6 +486,7 @@ void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, Fram
   const std::size_t first = t.obs.size();
   s.rig.clear();
   s.dz_dv.clear();
+  s.cam.clear();
   for (int col = cols.lo; col <= cols.hi; ++col) {
     const Candidate best = s.best[col];
     if (best.triangle < 0) continue;
@@ -502,7 +503,8 @@ void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, Fram
       const double skew = f.pose->velocity_rig_mm_s.norm() * cam.row_time_s * (row_v - cam.roi_first);
       t.rolling_skew_max_mm = std::max(t.rolling_skew_max_mm, std::abs(skew));
     }
-    const auto ideal = tri.point(col, row_v, &dz_dv);
+    Eigen::Vector3d p_cam;
+    const auto ideal = tri.point(col, row_v, &dz_dv, sigma_ ? &p_cam : nullptr);
     if (!ideal) continue;
     const Eigen::Vector3d& p = *ideal;
     // Out of focus (DESIGN.md "Optics"): the thin lens' blur circle exceeds the limit outside the
@@ -521,7 +523,7 @@ void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, Fram
     t.obs.push_back(Observation{f.frame, static_cast<int>(v.c), best.triangle, Eigen::Vector2d(col, row_v),
                                 f.R_tr * p + f.T_table_from_rig.translation()});
     s.rig.push_back(p);
-    if (sigma_) s.dz_dv.push_back(dz_dv);
+    if (sigma_) s.dz_dv.push_back(dz_dv), s.cam.push_back(p_cam);
     // ps_z: the height of one v step (one pixel, or a 3D camera's peak-mode step), times a
     // colour camera's channel pitch along v.
     if (std::isfinite(dz_dv))
@@ -537,7 +539,7 @@ void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, Fram
     s.terms.resize(pairs);
     for (std::size_t j = 0; j < pairs; ++j) {
       const std::size_t i0 = 2 * j, i1 = std::min(i0 + 1, m - 1);  // an odd last point twice
-      s.terms[j] = sigma_->terms(v.c, R_ct, s.rig[i0], s.dz_dv[i0], t.obs[first + i0].triangle, s.rig[i1],
+      s.terms[j] = sigma_->terms(v.c, R_ct, s.cam[i0], s.dz_dv[i0], t.obs[first + i0].triangle, s.cam[i1],
                                  s.dz_dv[i1], t.obs[first + i1].triangle);
     }
     t.sv.resize(n);

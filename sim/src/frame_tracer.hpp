@@ -67,6 +67,7 @@ struct FrameScratch {
   std::vector<int> pending;
   std::vector<Eigen::Vector3d> rig;  // one camera's points of the frame in the rig frame (for ps_x)
   std::vector<double> dz_dv;         // their heights per pixel of v (for the physics sigma)
+  std::vector<Eigen::Vector3d> cam;  // and their points in the camera frame (for the physics sigma)
   std::vector<PointSigma::Terms> terms;  // and their physics sigma's terms
   std::vector<Extra> extra;          // the fan's refinement: its rays' hits (one camera)
   std::vector<Split> level, splits;  // the pairs to split at the next level, and at this one

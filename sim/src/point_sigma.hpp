@@ -10,6 +10,7 @@
 // the same floats.
 #include <cmath>
 #include <cstddef>
+#include <memory>
 #include <vector>
 
 #include <Eigen/Core>
@@ -41,18 +42,20 @@ class PointSigma {
   struct Terms {
     Lanes g = Lanes::Zero();  // |dZ/dv|, mm per px
     Lanes speckle_num = Lanes::Zero(), speckle_den = Lanes::Ones();  // the speckle's sigma_v^2 = num / den
-    Lanes width_num = Lanes::Zero(), width_den = Lanes::Ones();      // the line's width on the sensor, px
+    Lanes width_num = Lanes::Zero(), width_den = Lanes::Ones();      // the line's geometric width on the sensor, px
+    Lanes blur2 = Lanes::Zero();  // the lens' blur (1/e^2 width) squared, px^2
   };
 
-  // The sigma of v (px) and of the height (mm) of a point of camera ci: p its point (rig frame)
-  // and dz_dv its height per pixel of v, both from the scan's triangulation of the ideal (u, v);
+  // The sigma of v (px) and of the height (mm) of a point of camera ci: p_cam its point (the
+  // camera's frame) and dz_dv its height per pixel of v, both from the scan's triangulation of the
+  // ideal (u, v) (Triangulator::point's p_cam);
   // R_rig_from_table the frame's rotation, triangle the hit part triangle. (0, 0) where dz_dv is
   // not finite or 0 (the point's v moves no height). Throws std::invalid_argument, naming the
   // input, where the point is so near the camera's pupil that sin u_obs >= 1.
-  void at(std::size_t ci, const Eigen::Vector3d& p, double dz_dv, const Eigen::Matrix3d& R_rig_from_table,
+  void at(std::size_t ci, const Eigen::Vector3d& p_cam, double dz_dv, const Eigen::Matrix3d& R_rig_from_table,
           int triangle, float& sigma_v_px, float& sigma_z_mm) const {
     const Eigen::Matrix3d R = R_cam_from_table(ci, R_rig_from_table);
-    finish(ci, terms(ci, R, p, dz_dv, triangle, p, dz_dv, triangle), 1, &sigma_v_px, &sigma_z_mm);
+    finish(ci, terms(ci, R, p_cam, dz_dv, triangle, p_cam, dz_dv, triangle), 1, &sigma_v_px, &sigma_z_mm);
   }
 
   // The rotation terms takes: camera ci's from the table's, for a frame's R_rig_from_table.
@@ -64,21 +67,16 @@ class PointSigma {
   // frame's rotation as R_cam_from_table above; the same throw): their geometry, in the camera
   // frame.
   [[gnu::always_inline]] Terms terms(std::size_t ci, const Eigen::Matrix3d& R_cam_from_table,
-                                     const Eigen::Vector3d& p0, double dz_dv0, int triangle0,
-                                     const Eigen::Vector3d& p1, double dz_dv1, int triangle1) const {
+                                     const Eigen::Vector3d& p0_cam, double dz_dv0, int triangle0,
+                                     const Eigen::Vector3d& p1_cam, double dz_dv1, int triangle1) const {
     Terms t;
     const bool ok0 = std::isfinite(dz_dv0) && dz_dv0 != 0, ok1 = std::isfinite(dz_dv1) && dz_dv1 != 0;
     if (!ok0 && !ok1) return t;
     const CameraModel& cam = cameras_[ci];
     const PerCamera& k = pcs_[ci];
     const Lanes g = Lanes(dz_dv0, dz_dv1).abs();
-    // The points in the camera frame, whose origin is the camera centre: P = L p + c.
-    const Eigen::Matrix3d& L = cam.T_cam_from_rig.linear();
-    const Eigen::Vector3d& c = cam.T_cam_from_rig.translation();
-    const Lanes px(p0.x(), p1.x()), py(p0.y(), p1.y()), pz(p0.z(), p1.z());
-    const Lanes Px = L(0, 0) * px + L(0, 1) * py + L(0, 2) * pz + c.x();
-    const Lanes Py = L(1, 0) * px + L(1, 1) * py + L(1, 2) * pz + c.y();
-    const Lanes Pz = L(2, 0) * px + L(2, 1) * py + L(2, 2) * pz + c.z();
+    // The points in the camera frame, whose origin is the camera centre.
+    const Lanes Px(p0_cam.x(), p1_cam.x()), Py(p0_cam.y(), p1_cam.y()), Pz(p0_cam.z(), p1_cam.z());
     // Each term below is a quotient num / den; finish divides both by one division (a point
     // costs one division and one square root; DESIGN.md "How a point is computed").
     // Speckle: a = P to the laser, b = P to the camera centre = -P (dist = |P|), theta between
@@ -149,7 +147,7 @@ class PointSigma {
     const Lanes w_blur = (w_geom * w_geom + t.blur2).sqrt();
     // floored (NaN too, as std::max(floor, w) does); a lane without a point reads the floor
     const Lanes w_px = (w_blur > calc::kMinLineWidthPx && t.g != 0).select(w_blur, calc::kMinLineWidthPx);
-    const calc::PeakSigmaCurve& peak = pcs_[ci].peak;
+    const calc::PeakSigmaCurve& peak = *pcs_[ci].peak;
     const Lanes sv_peak(peak(w_px[0]), peak(w_px[1]));
     const Lanes sv = (sv_peak * sv_peak + t.speckle_num * t.width_den * inv).sqrt();
     const Lanes sz = sv * t.g;
@@ -166,7 +164,7 @@ class PointSigma {
     Eigen::Vector3d e_cam;             // the laser plane's normal in the camera frame
     double speckle_k;       // C lambda / (pi f / N), mm: sigma_z,speckle = speckle_k dist / sin(theta)
     double dist_min2_mm2;   // (f / N / 2)^2: a point this close to the pupil has sin u_obs >= 1
-    calc::PeakSigmaCurve peak;  // the peak detector's sigma_v over the width, at the camera's snr
+    std::shared_ptr<const calc::PeakSigmaCurve> peak;  // the peak detector's sigma_v over the width (peak_curve)
     double blur2_px2;  // the lens' diffraction blur (1/e^2 full width, calc::diffraction_width_px) squared
     bool projected;    // lens distortion or a tilted sensor: the width through the projection
     bool aperture;     // the camera has an aperture: the point's blur circle widens the line

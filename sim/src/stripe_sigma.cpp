@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -75,6 +76,34 @@ std::optional<std::array<float, 2>> radix_select(const std::vector<float>& v, st
   return std::array<float, 2>{std::bit_cast<float>((top0 << 16) | low0), std::bit_cast<float>((top1 << 16) | low1)};
 }
 
+// The peak detector's sigma_v curve at a camera's noise, kept for the PointSigmas that follow
+// (a Monte Carlo's scans, lts-design's simulations, the benchmark's rounds): building one reads
+// peak_sigma_v_px at 16 129 widths, 0.3-0.9 ms with its Monte Carlo results cached in calc and
+// 10-18 ms where they are not (shot noise below snr 100; docs/BENCHMARKS.md 2026-12-22). The
+// last 16 curves (129 kB each), by detector and noise to the last bit; thread-safe.
+std::shared_ptr<const calc::PeakSigmaCurve> peak_curve(calc::PeakDetector d, const calc::PeakNoise& noise) {
+  struct Entry {
+    calc::PeakDetector d;
+    double snr, shot_fraction;
+    std::shared_ptr<const calc::PeakSigmaCurve> curve;
+  };
+  static std::mutex mutex;
+  static std::vector<Entry> kept;  // the most recently used last
+  const std::lock_guard lock(mutex);
+  for (auto it = kept.begin(); it != kept.end(); ++it)
+    if (it->d == d && std::bit_cast<std::uint64_t>(it->snr) == std::bit_cast<std::uint64_t>(noise.snr) &&
+        std::bit_cast<std::uint64_t>(it->shot_fraction) == std::bit_cast<std::uint64_t>(noise.shot_fraction)) {
+      Entry e = std::move(*it);
+      kept.erase(it);
+      kept.push_back(std::move(e));
+      return kept.back().curve;
+    }
+  auto curve = std::make_shared<const calc::PeakSigmaCurve>(d, noise);  // throws naming a bad input
+  if (kept.size() == 16) kept.erase(kept.begin());
+  kept.push_back({d, noise.snr, noise.shot_fraction, curve});
+  return curve;
+}
+
 // Median and p95 (nearest rank, as the resolution quantiles) of v; at_q = p95.
 Quantiles median_p95(const std::vector<float>& v) {
   Quantiles q;
@@ -133,7 +162,7 @@ detail::PointSigma::PointSigma(const std::vector<CameraModel>& cameras, const La
     const CameraModel& cam = cameras[c];
     pcs_.push_back({cam.T_cam_from_rig * laser.origin_rig, cam.T_cam_from_rig.linear() * e_rig,
                     ph.speckle_contrast * ph.wavelength_used_nm * 1e-6 / (M_PI * pupil), 0.25 * pupil * pupil,
-                    calc::PeakSigmaCurve(detector, calc::PeakNoise{pc.snr, pc.shot_fraction}),  // checks them
+                    peak_curve(detector, calc::PeakNoise{pc.snr, pc.shot_fraction}),  // checks them
                     blur_px * blur_px,
                     // the closed-form width is the untilted pinhole's: a distorted or a tilted
                     // (Scheimpflug) sensor projects both ends through image_from_camera
@@ -187,13 +216,13 @@ void Simulator::stripe_sigma(ScanResult& ideal, const std::vector<CameraModel>& 
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 2048), [&](const auto& r) {
     struct Held {
       std::size_t i;
-      Eigen::Vector3d p;
+      Eigen::Vector3d p_cam;
       double dz_dv;
     };
     std::optional<Held> held;
     auto single = [&](const Held& h) {
       const Observation& o = obs[h.i];
-      sigma.at(static_cast<std::size_t>(o.camera), h.p, h.dz_dv,
+      sigma.at(static_cast<std::size_t>(o.camera), h.p_cam, h.dz_dv,
                trajectory.frames[static_cast<std::size_t>(o.frame)].T_rig_from_table.linear(), o.triangle,
                ideal.sigma_v_px[h.i], ideal.sigma_z_mm[h.i]);
     };
@@ -201,13 +230,13 @@ void Simulator::stripe_sigma(ScanResult& ideal, const std::vector<CameraModel>& 
       const Observation& o = obs[i];
       const std::size_t ci = static_cast<std::size_t>(o.camera);
       double dz_dv = 0;
-      const std::optional<Eigen::Vector3d> pt = tri[ci].point(o.uv.x(), o.uv.y(), &dz_dv);
-      if (!pt) continue;  // no point: sigma 0
+      Eigen::Vector3d p_cam;
+      if (!tri[ci].point(o.uv.x(), o.uv.y(), &dz_dv, &p_cam)) continue;  // no point: sigma 0
       if (held && obs[held->i].frame == o.frame && obs[held->i].camera == o.camera) {
         const Held& h = *held;
         const Eigen::Matrix3d R =
             sigma.R_cam_from_table(ci, trajectory.frames[static_cast<std::size_t>(o.frame)].T_rig_from_table.linear());
-        const auto t = sigma.terms(ci, R, h.p, h.dz_dv, obs[h.i].triangle, *pt, dz_dv, o.triangle);
+        const auto t = sigma.terms(ci, R, h.p_cam, h.dz_dv, obs[h.i].triangle, p_cam, dz_dv, o.triangle);
         float sv[2], sz[2];
         sigma.finish(ci, t, 2, sv, sz);
         ideal.sigma_v_px[h.i] = sv[0], ideal.sigma_z_mm[h.i] = sz[0];
@@ -216,7 +245,7 @@ void Simulator::stripe_sigma(ScanResult& ideal, const std::vector<CameraModel>& 
         continue;
       }
       if (held) single(*held);
-      held = Held{i, *pt, dz_dv};
+      held = Held{i, p_cam, dz_dv};
     }
     if (held) single(*held);
   });

@@ -32,7 +32,10 @@ class Triangulator {
   // The point on the laser plane seen at pixel (u, v); nullopt when the ray misses the plane.
   // With dz_dv, also the height per pixel of v there: dP_z/dv, the Jacobian's (2, 1) entry below,
   // from the same ray (NaN where the distortion's Jacobian is singular).
-  std::optional<Eigen::Vector3d> point(double u, double v, double* dz_dv = nullptr) const {
+  // With p_cam, also the point in the camera frame: t (x, y, 1) on the untilted undistorted path
+  // (the ray's own coordinates), else R_cam<-rig (point - centre).
+  std::optional<Eigen::Vector3d> point(double u, double v, double* dz_dv = nullptr,
+                                       Eigen::Vector3d* p_cam = nullptr) const {
     if (!distorted_) {
       // No distortion (the scan's hot loop): the same ray with one division. With
       // dir = F (x, y, 1), x = (u - cx) / fx, y = (v - cy) / fy and t = num / (n.dir), the column
@@ -49,12 +52,16 @@ class Triangulator {
       const double t = num_ * inv;
       if (!(t > 0)) return std::nullopt;
       if (dz_dv) *dz_dv = t * inv_fy_ * (F_(2, 1) - n_r1_ * inv * dir.z());
-      return centre_ + t * dir;
+      const Eigen::Vector3d p = centre_ + t * dir;
+      if (p_cam) *p_cam = tilted_ ? Eigen::Vector3d(R_rig_from_cam_.transpose() * (p - centre_)) : Eigen::Vector3d(t * x, t * y, t);
+      return p;
     }
     const auto r = ray(u, v);
     if (!r) return std::nullopt;
     if (dz_dv) *dz_dv = column(*r, dxy_duv(*r).col(1)).z();
-    return centre_ + r->t * r->dir;
+    const Eigen::Vector3d p = centre_ + r->t * r->dir;
+    if (p_cam) *p_cam = R_rig_from_cam_.transpose() * (p - centre_);
+    return p;
   }
 
   // d(point)/d(u, v): with r(u, v) = R (x, y, 1), P = c + t r, t = -(n.c + d) / (n.r),

@@ -447,6 +447,8 @@ TEST_CASE("physics noise: the sigma quantiles equal std::nth_element's nearest r
   // a NaN and a -0: the comparisons' fallback
   check({0.5f, -0.0f, 0.25f, 1.0f}, "a negative zero");
   check({0.5f, std::numeric_limits<float>::quiet_NaN(), 0.25f, 1.0f, 2.0f}, "a NaN");
+}
+
 TEST_CASE("physics noise: a narrow line's sigma_v, the lens blur included, against the rendered stripe's detection error") {
   // The plate rolled 2 deg about y, so that the line crosses the rows (about 60 px of v over the
   // columns) and the points' sub-pixel phases spread over the pixel, as the model's sigma_v assumes;
