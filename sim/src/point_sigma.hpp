@@ -37,13 +37,14 @@ class PointSigma {
   // passed as both). A caller with many points runs the first step over all of them, then the
   // second, whose division, table lookups and square root then overlap from pair to pair (the
   // first step has none on its common path). Terms: each part of the sigma as a quotient,
-  // num / den, per lane; g = 0 where the point has no sigma.
+  // num / den, per lane; g = 0 where the point has no sigma. Its members are left uninitialised
+  // by default (a buffer of them is filled by terms, not first zeroed); terms sets them all.
   using Lanes = Eigen::Array2d;
   struct Terms {
-    Lanes g = Lanes::Zero();  // |dZ/dv|, mm per px
-    Lanes speckle_num = Lanes::Zero(), speckle_den = Lanes::Ones();  // the speckle's sigma_v^2 = num / den
-    Lanes width_num = Lanes::Zero(), width_den = Lanes::Ones();      // the line's geometric width on the sensor, px
-    Lanes blur2 = Lanes::Zero();  // the lens' blur (1/e^2 width) squared, px^2
+    Lanes g;                         // |dZ/dv|, mm per px
+    Lanes speckle_num, speckle_den;  // the speckle's sigma_v^2 = num / den
+    Lanes width_num, width_den;      // the line's geometric width on the sensor, px
+    Lanes blur2;                     // the lens' blur (1/e^2 width) squared, px^2
   };
 
   // The sigma of v (px) and of the height (mm) of a point of camera ci: p_cam its point (the
@@ -69,7 +70,7 @@ class PointSigma {
   [[gnu::always_inline]] Terms terms(std::size_t ci, const Eigen::Matrix3d& R_cam_from_table,
                                      const Eigen::Vector3d& p0_cam, double dz_dv0, int triangle0,
                                      const Eigen::Vector3d& p1_cam, double dz_dv1, int triangle1) const {
-    Terms t;
+    Terms t{Lanes::Zero(), Lanes::Zero(), Lanes::Ones(), Lanes::Zero(), Lanes::Ones(), Lanes::Zero()};
     const bool ok0 = std::isfinite(dz_dv0) && dz_dv0 != 0, ok1 = std::isfinite(dz_dv1) && dz_dv1 != 0;
     if (!ok0 && !ok1) return t;
     const CameraModel& cam = cameras_[ci];
@@ -107,10 +108,11 @@ class PointSigma {
     const Lanes nz = R(2, 0) * mx + R(2, 1) * my + R(2, 2) * mz;
     const double ex = k.e_cam.x(), ey = k.e_cam.y(), ez = k.e_cam.z();
     const Lanes ne = nx * ex + ny * ey + nz * ez;
-    const Lanes cx = ny * ez - nz * ey, cy = nz * ex - nx * ez, cz = nx * ey - ny * ex;
-    const Lanes c2 = cx * cx + cy * cy + cz * cz;
-    const auto strip = c2 > 1e-12;  // |n x e| > 1e-6: the sheet not tangent to the surface
     const Lanes dx = nx * ne - ex, dy = ny * ne - ey, dz = nz * ne - ez;
+    // c2 = |n x e|^2 = |n x (n x e)|^2 = |d|^2 for a unit n (d = -n x (n x e)): d's own square,
+    // without the cross product, and without the cancellation of 1 - (n.e)^2 near tangency
+    const Lanes c2 = dx * dx + dy * dy + dz * dz;
+    const auto strip = c2 > 1e-12;  // |n x e| > 1e-6: the sheet not tangent to the surface
     if (!k.projected) {
       // v = fy Y / Z + cy at P +- H, H = d s, s = w / (2 c2):
       // v+ - v- = 2 fy s (d_y P_z - P_y d_z) / (P_z^2 - s^2 d_z^2) = fy w c2 (d_y P_z - P_y d_z) /
