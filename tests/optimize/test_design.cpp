@@ -759,9 +759,15 @@ TEST_CASE("run_design: the laser is chosen again at the refined design, by hand 
     const double h = std::max({0.55 * r.part.width_x_mm / std::tan(0.5 * l.fan_deg * M_PI / 180) + (wz - r.part.target_z_min_mm),
                                l.working_distance_mm, r.part.table_bounds.max().z() - wz + 50});
     const double speckle = l.wavelength_nm * 1e-6 / (2 * M_PI * (f / n) / (2 * d) * std::sin(beta));
-    const double w_px = std::max(calc::kMinLineWidthPx,
-                                 calc::line_width_at_mm(l.line_width_mm, l.line_width_vs_distance, h) * std::cos(beta) / ps_v);
-    const double peak = calc::peak_sigma_v_px(calc::PeakDetector::centre_of_gravity, w_px, snr) * ps_v / std::sin(beta);
+    // the line seen: its geometric width with the lens' diffraction in quadrature (1/e^2 width
+    // 4 x 0.42 lambda N, Zhang, Zerubia & Olivo-Marin 2007), floored; the peak detector under the
+    // light budget's shot and read noise (shot fraction A / (A + r^2))
+    const double geometric = calc::line_width_at_mm(l.line_width_mm, l.line_width_vs_distance, h) * std::cos(beta) / ps_v;
+    const double diffraction = 4 * 0.42 * l.wavelength_nm * 1e-3 * n / pair.camera->pixel_um;
+    const double w_px = std::max(calc::kMinLineWidthPx, std::hypot(geometric, diffraction));
+    const double peak = calc::peak_sigma_v_px(calc::PeakDetector::centre_of_gravity, w_px,
+                                              calc::PeakNoise{snr, well / (well + read * read)}) *
+                        ps_v / std::sin(beta);
     const double noise = std::max(speckle, peak);
     CHECK_FALSE(sim::within_max(noise, q.pz_mm));
     MESSAGE(l.id << ": speckle " << speckle << " peak " << peak);
