@@ -517,6 +517,12 @@ void print_noise_note(const optimize::DesignReport& r, const optimize::DesignReq
                 s.best_peak_sigma_v_px.value_or(0), s.best_peak_sigma_z_mm.value_or(0),
                 *s.best_line_width_px > *s.line_width_px ? ", but averages the surface over that width along the scan"
                                                          : "");
+  // The next limit once the line is at its best width: speckle, when it is above pz too.
+  if (s.binding == calc::BindingLimit::peak && s.speckle_sigma_z_mm && s.best_peak_sigma_z_mm &&
+      *s.speckle_sigma_z_mm > *s.best_peak_sigma_z_mm && !sim::within_max(*s.speckle_sigma_z_mm, q.pz_mm))
+    std::printf("; speckle (%.4f mm) would then bind: it falls as the aperture opens (smaller N) and the triangulation "
+                "angle grows",
+                *s.speckle_sigma_z_mm);
   else if (s.binding == calc::BindingLimit::speckle)
     std::printf(": speckle falls as the aperture opens (smaller N) and the triangulation angle grows");
   std::printf("; --sigma-z MM makes noise a requirement\n");
