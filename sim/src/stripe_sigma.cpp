@@ -43,15 +43,15 @@ std::optional<std::array<float, 2>> radix_select(const std::vector<float>& v, st
   using Counts = std::array<std::uint32_t, 1u << 16>;
   thread_local const std::unique_ptr<std::array<Counts, 3>> counts = std::make_unique<std::array<Counts, 3>>();
   Counts &c = (*counts)[0], &c0 = (*counts)[1], &c1 = (*counts)[2];
-  // The bin of rank k in c; k becomes the rank within the bin.
-  auto find = [](const Counts& c, std::size_t& k) {
+  // The bin of rank k in the counts h; k becomes the rank within the bin.
+  auto find = [](const Counts& h, std::size_t& k) {
     std::size_t sum = 0;
     for (std::uint32_t j = 0;; ++j) {
-      if (sum + c[j] > k) {
+      if (sum + h[j] > k) {
         k -= sum;
         return j;
       }
-      sum += c[j];
+      sum += h[j];
     }
   };
   std::size_t k[2] = {k0, k1};

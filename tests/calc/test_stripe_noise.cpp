@@ -69,6 +69,27 @@ double detect_t(PeakDetector d, const std::vector<double>& I, int h) {
 }
 int half_width_of(double w) { return static_cast<int>(std::lround(w / 8)); }  // round(sigma / 2)
 
+// The detector's RMS error over 6000 columns of a line of width w at uniform random phases, each
+// column's pixels given their noise by add_noise(I); n_out the columns with a peak.
+template <class AddNoise>
+double monte_carlo_rms_px(PeakDetector d, double w, std::mt19937_64& rng, AddNoise add_noise, int& n_out) {
+  std::uniform_real_distribution<double> U(-0.5, 0.5);
+  const int R = static_cast<int>(std::ceil(w)) + 6;
+  double se = 0;
+  int n = 0;
+  for (int t = 0; t < 6000; ++t) {
+    const double phase = U(rng);
+    std::vector<double> I = pixels(w / 4, phase, R);
+    add_noise(I);
+    const double x = detect_t(d, I, half_width_of(w));
+    if (std::isnan(x)) continue;
+    se += (x - R - phase) * (x - R - phase);
+    ++n;
+  }
+  n_out = n;
+  return std::sqrt(se / n);
+}
+
 }  // namespace
 
 TEST_CASE("speckle sigma_z: Dorsch et al. 1994 on the paper's example and the issue's figure") {
@@ -134,25 +155,16 @@ TEST_CASE("peak detectors: sigma_v against a Monte Carlo of the model over phase
   // peak_sigma_v_px, within 20 % over w 0.5-10 px and snr 10-1000. 6000 columns per cell: the
   // RMS to about 1-2 %.
   std::mt19937_64 rng(2026);
-  std::uniform_real_distribution<double> U(-0.5, 0.5);
   std::normal_distribution<double> N(0.0, 1.0);
   double worst = 0;
   for (PeakDetector d : {PeakDetector::centre_of_gravity, PeakDetector::gaussian_fit, PeakDetector::zero_crossing})
     for (double w : {0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 10.0})
       for (double snr : {10.0, 30.0, 100.0, 1000.0}) {
-        const int R = static_cast<int>(std::ceil(w)) + 6;
-        double se = 0;
         int n = 0;
-        for (int t = 0; t < 6000; ++t) {
-          const double phase = U(rng);
-          std::vector<double> I = pixels(w / 4, phase, R);
+        const double mc = monte_carlo_rms_px(d, w, rng, [&](std::vector<double>& I) {
           for (double& x : I) x = std::max(0.0, x + N(rng) / snr);
-          const double x = detect_t(d, I, half_width_of(w));
-          if (std::isnan(x)) continue;
-          se += (x - R - phase) * (x - R - phase);
-          ++n;
-        }
-        const double mc = std::sqrt(se / n), model = peak_sigma_v_px(d, w, snr);
+        }, n);
+        const double model = peak_sigma_v_px(d, w, snr);
         CAPTURE(to_string(d));
         CAPTURE(w);
         CAPTURE(snr);
@@ -175,7 +187,6 @@ TEST_CASE("peak detectors: sigma_v under shot and read noise against a Monte Car
   // shot fraction ignored) fails 26 of these 108 cells, by up to 1.8 times (the 3-point fit on
   // lines of 0.5-3 px; the others' noise at snr 10-30 on wider lines).
   std::mt19937_64 rng(2027);
-  std::uniform_real_distribution<double> U(-0.5, 0.5);
   std::normal_distribution<double> N(0.0, 1.0);
   const double read_e = 3;
   double worst = 0;
@@ -187,22 +198,14 @@ TEST_CASE("peak detectors: sigma_v under shot and read noise against a Monte Car
       CHECK(noise.snr == doctest::Approx(snr).epsilon(1e-12).scale(0));
       CHECK(noise.shot_fraction == doctest::Approx(a_e / (a_e + 9)).epsilon(1e-12).scale(0));
       for (double w : {0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 10.0}) {
-        const int R = static_cast<int>(std::ceil(w)) + 6;
-        double se = 0;
         int n = 0;
-        for (int t = 0; t < 6000; ++t) {
-          const double phase = U(rng);
-          std::vector<double> I = pixels(w / 4, phase, R);
+        const double mc = monte_carlo_rms_px(d, w, rng, [&](std::vector<double>& I) {
           for (double& x : I) {
             const double shot = static_cast<double>(std::poisson_distribution<long long>(a_e * x)(rng));
             x = std::max(0.0, (shot + read_e * N(rng)) / a_e);
           }
-          const double x = detect_t(d, I, half_width_of(w));
-          if (std::isnan(x)) continue;
-          se += (x - R - phase) * (x - R - phase);
-          ++n;
-        }
-        const double mc = std::sqrt(se / n), model = peak_sigma_v_px(d, w, noise);
+        }, n);
+        const double model = peak_sigma_v_px(d, w, noise);
         CAPTURE(to_string(d));
         CAPTURE(w);
         CAPTURE(snr);

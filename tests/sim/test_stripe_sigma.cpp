@@ -55,6 +55,21 @@ std::string rolled_plate(double roll_deg, const std::string& camera_extra, const
          "[motion]\nspeed_mm_s = 20\nframe_rate_hz = 100\nstart_mm = -5\nend_mm = 5\n" + noise;
 }
 
+// The rendered stripe of the narrow-line tests: a 0.01 mm, 660 nm line, the lens at f_number, a
+// 10 000 e well with 10 e read noise, 16 bits (no quantisation of note), 5000 e at the line's peak.
+sim::StripeSpec narrow_stripe(const sim::Scene& scene, double f_number) {
+  sim::StripeSpec stripe = sim::stripe_spec(scene, catalog::Catalog::builtin());
+  stripe.laser.line_width_mm = 0.01;
+  stripe.laser.width_vs_distance.clear();
+  stripe.laser.wavelength_nm = 660;
+  stripe.cameras[0].f_number = f_number;
+  stripe.cameras[0].full_well_e = 10000;
+  stripe.cameras[0].read_noise_e = 10;
+  stripe.cameras[0].bit_depth = 16;
+  stripe.peak_electrons = 5000;
+  return stripe;
+}
+
 }  // namespace
 
 TEST_CASE("physics noise: speckle and the peak detector at the plate's working point, by the closed forms") {
@@ -471,15 +486,7 @@ TEST_CASE("physics noise: a narrow line's sigma_v, the lens blur included, again
   test::Run run = test::run_scene(scene);
   const auto& pr = run.prepared;
   REQUIRE(run.result.observations.size() > 20000);
-  sim::StripeSpec stripe = sim::stripe_spec(scene, catalog::Catalog::builtin());
-  stripe.laser.line_width_mm = 0.01;
-  stripe.laser.width_vs_distance.clear();
-  stripe.laser.wavelength_nm = 660;
-  stripe.cameras[0].f_number = 16;
-  stripe.cameras[0].full_well_e = 10000;
-  stripe.cameras[0].read_noise_e = 10;
-  stripe.cameras[0].bit_depth = 16;  // no quantisation of note
-  stripe.peak_electrons = 5000;
+  const sim::StripeSpec stripe = narrow_stripe(scene, 16);
   const std::vector<double> v =
       sim::detect_lines(run.result, pr.cameras, pr.laser, pr.trajectory, *pr.simulator, stripe, calc::PeakDetector::centre_of_gravity, 1);
   auto model_rms = [&](const sim::NoiseSpec& z) {
@@ -529,15 +536,7 @@ TEST_CASE("physics noise: the depth of field's blur circle in the line width, ag
   const auto& pr = run.prepared;
   REQUIRE(run.result.observations.size() > 20000);
   CHECK(run.result.metrics.out_of_focus == 0);
-  sim::StripeSpec stripe = sim::stripe_spec(scene, catalog::Catalog::builtin());
-  stripe.laser.line_width_mm = 0.01;
-  stripe.laser.width_vs_distance.clear();
-  stripe.laser.wavelength_nm = 660;
-  stripe.cameras[0].f_number = 4;
-  stripe.cameras[0].full_well_e = 10000;
-  stripe.cameras[0].read_noise_e = 10;
-  stripe.cameras[0].bit_depth = 16;
-  stripe.peak_electrons = 5000;
+  const sim::StripeSpec stripe = narrow_stripe(scene, 4);
   const std::vector<double> v =
       sim::detect_lines(run.result, pr.cameras, pr.laser, pr.trajectory, *pr.simulator, stripe, calc::PeakDetector::centre_of_gravity, 1);
   auto model_rms = [&](const std::vector<sim::CameraModel>& cams) {

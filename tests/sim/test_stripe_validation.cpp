@@ -115,6 +115,34 @@ double sigma_zero(const Column& c, int h) {
   return std::sqrt(var);
 }
 
+// The detector's RMS error (detected - true v) over `columns` rendered columns of a line of 1/e^2
+// width width_px whose centred brightest pixel holds a_e electrons, at sub-pixel phases spread
+// uniformly (the golden-ratio sequence), noise seeded by seed; n_out the columns with a peak.
+double rendered_rms_px(PeakDetector det, double width_px, double a_e, const lts::sim::StripeCamera& sensor,
+                       std::uint64_t seed, int columns, int& n_out) {
+  const double s = width_px / 4;
+  const lts::calc::PeakOptions po = lts::calc::peak_options_for_line(s);
+  const int half = static_cast<int>(std::ceil(4 * s)) + 4;
+  const lts::sim::RowWindow w{40 - half, 2 * half + 1};
+  std::vector<double> col(static_cast<std::size_t>(w.count));
+  double se = 0;
+  int n = 0;
+  for (int t = 0; t < columns; ++t) {
+    lts::sim::ColumnProfile p;
+    p.sigma_px = s;
+    p.v_px = 40 + std::fmod(0.6180339887498949 * t, 1.0) - 0.5;
+    p.peak_e = a_e / (std::sqrt(2 * std::numbers::pi) * s * (2 * phi(0.5 / s) - 1));
+    lts::sim::render_column(p, sensor, w, seed, static_cast<std::uint64_t>(t), col);
+    if (const auto x = lts::calc::detect_peak(det, col, po)) {
+      const double e = w.first + *x - p.v_px;
+      se += e * e;
+      ++n;
+    }
+  }
+  n_out = n;
+  return std::sqrt(se / n);
+}
+
 }  // namespace
 
 TEST_CASE("peak detectors on rendered columns: random error against the error propagation of each") {
@@ -201,26 +229,9 @@ TEST_CASE("peak detectors on rendered columns: sigma_v of a point of unknown pha
     sensor.read_noise_e = std::sqrt((a_e / snr) * (a_e / snr) - a_e);
     for (double width_px : {0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 10.0})
       for (int d = 0; d < 3; ++d) {
-        const double s = width_px / 4;
-        const lts::calc::PeakOptions po = lts::calc::peak_options_for_line(s);
-        const int half = static_cast<int>(std::ceil(4 * s)) + 4;
-        const lts::sim::RowWindow w{40 - half, 2 * half + 1};
-        std::vector<double> col(static_cast<std::size_t>(w.count));
-        double se = 0;
         int n = 0;
-        for (int t = 0; t < kColumns; ++t) {
-          lts::sim::ColumnProfile p;
-          p.sigma_px = s;
-          p.v_px = 40 + std::fmod(0.6180339887498949 * t, 1.0) - 0.5;
-          p.peak_e = a_e / (std::sqrt(2 * std::numbers::pi) * s * (2 * phi(0.5 / s) - 1));
-          lts::sim::render_column(p, sensor, w, 777 + d, static_cast<std::uint64_t>(t), col);
-          if (const auto x = lts::calc::detect_peak(dets[d], col, po)) {
-            const double e = w.first + *x - p.v_px;
-            se += e * e;
-            ++n;
-          }
-        }
-        const double rendered = std::sqrt(se / n), model = lts::calc::peak_sigma_v_px(dets[d], width_px, snr);
+        const double rendered = rendered_rms_px(dets[d], width_px, a_e, sensor, 777 + d, kColumns, n);
+        const double model = lts::calc::peak_sigma_v_px(dets[d], width_px, snr);
         CAPTURE(width_px);
         CAPTURE(snr);
         CAPTURE(lts::calc::to_string(dets[d]));
@@ -273,26 +284,9 @@ TEST_CASE("peak detectors on rendered columns under shot and read noise: sigma_v
       REQUIRE(std::abs(noise.snr / snr - 1) < 1e-12);
       for (double width_px : {0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 10.0})
         for (int d = 0; d < 3; ++d) {
-          const double s = width_px / 4;
-          const lts::calc::PeakOptions po = lts::calc::peak_options_for_line(s);
-          const int half = static_cast<int>(std::ceil(4 * s)) + 4;
-          const lts::sim::RowWindow w{40 - half, 2 * half + 1};
-          std::vector<double> col(static_cast<std::size_t>(w.count));
-          double se = 0;
           int n = 0;
-          for (int t = 0; t < kColumns; ++t) {
-            lts::sim::ColumnProfile p;
-            p.sigma_px = s;
-            p.v_px = 40 + std::fmod(0.6180339887498949 * t, 1.0) - 0.5;
-            p.peak_e = a_e / (std::sqrt(2 * std::numbers::pi) * s * (2 * phi(0.5 / s) - 1));
-            lts::sim::render_column(p, sensor, w, 4242 + d, static_cast<std::uint64_t>(t), col);
-            if (const auto x = lts::calc::detect_peak(dets[d], col, po)) {
-              const double e = w.first + *x - p.v_px;
-              se += e * e;
-              ++n;
-            }
-          }
-          const double rendered = std::sqrt(se / n), model = lts::calc::peak_sigma_v_px(dets[d], width_px, noise);
+          const double rendered = rendered_rms_px(dets[d], width_px, a_e, sensor, 4242 + d, kColumns, n);
+          const double model = lts::calc::peak_sigma_v_px(dets[d], width_px, noise);
           CAPTURE(read_e);
           CAPTURE(width_px);
           CAPTURE(snr);
