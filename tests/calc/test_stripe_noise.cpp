@@ -90,6 +90,20 @@ double monte_carlo_rms_px(PeakDetector d, double w, std::mt19937_64& rng, AddNoi
   return std::sqrt(se / n);
 }
 
+
+// One cell of the Monte Carlo comparisons below: the model within 20 % of the Monte Carlo's RMS
+// over more than 1000 columns with a peak; worst the largest |model / mc - 1| so far.
+void check_cell(PeakDetector d, double w, double snr, double mc, double model, int n, double& worst) {
+  CAPTURE(to_string(d));
+  CAPTURE(w);
+  CAPTURE(snr);
+  CAPTURE(mc);
+  CAPTURE(model);
+  REQUIRE(n > 1000);
+  CHECK(std::abs(model / mc - 1) < 0.20);
+  worst = std::max(worst, std::abs(model / mc - 1));
+}
+
 }  // namespace
 
 TEST_CASE("speckle sigma_z: Dorsch et al. 1994 on the paper's example and the issue's figure") {
@@ -165,14 +179,7 @@ TEST_CASE("peak detectors: sigma_v against a Monte Carlo of the model over phase
           for (double& x : I) x = std::max(0.0, x + N(rng) / snr);
         }, n);
         const double model = peak_sigma_v_px(d, w, snr);
-        CAPTURE(to_string(d));
-        CAPTURE(w);
-        CAPTURE(snr);
-        CAPTURE(mc);
-        CAPTURE(model);
-        REQUIRE(n > 1000);
-        CHECK(std::abs(model / mc - 1) < 0.20);
-        worst = std::max(worst, std::abs(model / mc - 1));
+        check_cell(d, w, snr, mc, model, n, worst);
       }
   MESSAGE("worst |model / Monte Carlo - 1| = " << worst);
 }
@@ -206,14 +213,7 @@ TEST_CASE("peak detectors: sigma_v under shot and read noise against a Monte Car
           }
         }, n);
         const double model = peak_sigma_v_px(d, w, noise);
-        CAPTURE(to_string(d));
-        CAPTURE(w);
-        CAPTURE(snr);
-        CAPTURE(mc);
-        CAPTURE(model);
-        REQUIRE(n > 1000);
-        CHECK(std::abs(model / mc - 1) < 0.20);
-        worst = std::max(worst, std::abs(model / mc - 1));
+        check_cell(d, w, snr, mc, model, n, worst);
       }
     }
   MESSAGE("worst |model / Monte Carlo - 1| = " << worst);
