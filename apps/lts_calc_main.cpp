@@ -619,6 +619,7 @@ void print_json(const Design& s) {
     j["line_width_px"] = *s.nz.line_width_px;
     j["geometric_line_width_px"] = *s.nz.geometric_line_width_px;
     if (s.nz.blur_width_px) j["blur_width_px"] = *s.nz.blur_width_px;
+    if (s.nz.blur_working_f_number) j["blur_working_f_number"] = *s.nz.blur_working_f_number;
     j["snr"] = s.ni.snr;
     j["peak_detector"] = std::string(lts::calc::to_string(s.ni.detector));
     j["peak_sigma_v_px"] = *s.nz.peak_sigma_v_px;
@@ -700,8 +701,9 @@ void print_rows(const Options& o, const Design& s) {
     if (s.nz.blur_width_px) {
       rows.push_back({"line_width", g(*s.nz.line_width_px), "px",
                       fmt::format("sqrt(geometric^2 + blur^2): {} mm x cos beta / ps_v = {} px, diffraction {} px "
-                                  "(1.68 lambda N / pixel{})",
+                                  "(1.68 lambda N_w / pixel, N_w = N (1 + m) = {}{})",
                                   g(*s.ni.line_width_mm), g(*s.nz.geometric_line_width_px), g(*s.nz.blur_width_px),
+                                  g(*s.nz.blur_working_f_number),
                                   s.ni.wavelength_nm ? "" : fmt::format(", lambda {} nm assumed", g(lts::calc::kDefaultLaserWavelengthNm)))});
     } else {
       rows.push_back({"line_width", g(*s.nz.line_width_px), "px", fmt::format("{} mm x cos beta / ps_v", g(*s.ni.line_width_mm))});

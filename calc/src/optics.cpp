@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <stdexcept>
 
 namespace lts::calc {
 
@@ -13,6 +14,15 @@ double image_distance_mm(double f_mm, double d_mm) { return f_mm / (1.0 - f_mm /
 
 // m = b / d = f / (d - f) (Hecht 5.2.3, transverse magnification of the thin lens).
 double magnification(double f_mm, double d_mm) { return f_mm / (d_mm - f_mm); }
+
+// Smith, Modern Optical Engineering, working F-number: N_w = N (1 + m) for a pupil magnification of 1.
+double working_f_number(double f_number, double magnification) {
+  if (!std::isfinite(f_number) || f_number <= 0)
+    throw std::invalid_argument("f_number: must be a finite positive number (the lens' F-number)");
+  if (!std::isfinite(magnification) || magnification < 0)
+    throw std::invalid_argument("magnification: must be a finite number >= 0 (f / (focus distance - f))");
+  return f_number * (1.0 + magnification);
+}
 
 // cov = s / m = s (d - f) / f, so d = f + f cov / s.
 double standoff_for_field_mm(double cov_mm, double sensor_mm, double f_mm) {

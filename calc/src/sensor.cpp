@@ -7,6 +7,8 @@
 #include <numbers>
 #include <string>
 
+#include "lts/calc/optics.hpp"
+
 namespace lts::calc {
 namespace {
 
@@ -74,7 +76,7 @@ LightBudget light_budget(const LightBudgetInput& in) {
   // The camera equation on axis (working F-number N (1 + m); cos^4 falloff ignored):
   // E_image = pi L T / (4 N^2 (1 + m)^2) (W. J. Smith, Modern Optical Engineering, radiometry of
   // images; EMVA 1288 Release 4.0 uses the same relation for its irradiance).
-  const double nw = in.f_number * (1.0 + in.magnification);
+  const double nw = working_f_number(in.f_number, in.magnification);  // optics.hpp, N (1 + m)
   b.image_irradiance_w_m2 = kPi * b.radiance_w_m2_sr * in.transmission / (4.0 * nw * nw);
   // Electrons: photons on the pixel area A times the QE (EMVA 1288: mu_e = eta mu_p,
   // mu_p = A E t / (h c / lambda)).

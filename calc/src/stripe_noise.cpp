@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "lts/calc/optics.hpp"
 #include "lts/calc/sensor.hpp"
 
 namespace lts::calc {
@@ -68,16 +69,16 @@ double line_width_seen_mm(double width_mm, double theta_rad, double incidence_ra
   return width_mm * std::abs(std::cos(theta_rad + incidence_rad)) / std::cos(incidence_rad);
 }
 
-double diffraction_sigma_px(double wavelength_nm, double f_number, double pixel_um) {
+double diffraction_sigma_px(double wavelength_nm, double working_f_number, double pixel_um) {
   positive(wavelength_nm, "wavelength_nm");
-  positive(f_number, "f_number");
+  positive(working_f_number, "f_number");
   positive(pixel_um, "pixel_um");
-  // Zhang, Zerubia and Olivo-Marin 2007: sigma = 0.21 lambda / NA, NA = 1 / (2 N).
-  return kAiryGaussSigmaPerLambdaN * wavelength_nm * 1e-3 * f_number / pixel_um;
+  // Zhang, Zerubia and Olivo-Marin 2007: sigma = 0.21 lambda / NA, NA = 1 / (2 N_w) on the image side.
+  return kAiryGaussSigmaPerLambdaN * wavelength_nm * 1e-3 * working_f_number / pixel_um;
 }
 
-double diffraction_width_px(double wavelength_nm, double f_number, double pixel_um) {
-  return 4 * diffraction_sigma_px(wavelength_nm, f_number, pixel_um);  // 1/e^2 full width of a Gaussian
+double diffraction_width_px(double wavelength_nm, double working_f_number, double pixel_um) {
+  return 4 * diffraction_sigma_px(wavelength_nm, working_f_number, pixel_um);  // 1/e^2 full width of a Gaussian
 }
 
 double line_width_on_sensor_px(double geometric_px, double diffraction_px, double defocus_px) {
@@ -147,7 +148,13 @@ WorkingPointNoise working_point_noise(const WorkingPointNoiseInputs& in) {
     // The lens' blur (diffraction) in the pixels of ps_v, when the pixel and N are known.
     double blur_px = 0;
     if (in.pixel_um && in.f_number) {
-      blur_px = diffraction_width_px(in.wavelength_nm.value_or(kDefaultLaserWavelengthNm), *in.f_number, *in.pixel_um);
+      // On the sensor the Airy pattern is the image-side cone's: N_w = N (1 + m), m at the focus.
+      const double focus_mm = in.focus_mm.value_or(in.d_mm);
+      if (!(focus_mm > positive(in.f_mm, "f_mm")) || !std::isfinite(focus_mm))
+        bad(in.focus_mm ? "focus_mm" : "d_mm", "must be a finite distance beyond the focal length (no real image)");
+      r.blur_working_f_number = working_f_number(*in.f_number, magnification(in.f_mm, focus_mm));
+      blur_px = diffraction_width_px(in.wavelength_nm.value_or(kDefaultLaserWavelengthNm), *r.blur_working_f_number,
+                                     *in.pixel_um);
       r.blur_width_px = blur_px;
     }
     r.geometric_line_width_px = line_width_seen_mm(*in.line_width_mm, beta) / positive(in.ps_v_mm, "ps_v_mm");

@@ -124,6 +124,10 @@ double CameraModel::blur_px(double z_mm) const {
   return c_mm / pitch_mm;
 }
 
+double CameraModel::working_f_number(double f_number) const {
+  return calc::working_f_number(f_number, focus_mm ? calc::magnification(f_mm, *focus_mm) : 0.0);
+}
+
 // DESIGN.md "Scheimpflug": the point's sharp image lies on its chief ray (through the lens centre)
 // at lambda' = b(z) / z = f / (z - f) times the point (thin lens, z its depth along the axis), the
 // sensor at lambda_s = b n_z / (n . p) (b the principal distance, n the sensor's normal); the

@@ -128,14 +128,15 @@ ColumnProfile column_profile(const Observation& o, const std::vector<CameraModel
     }
     sigma_geom_px = std::abs(dv);
   }
-  // Diffraction: the Airy core as a Gaussian of sigma = 0.21 lambda / NA, NA = 1 / (2 N) (Zhang,
-  // Zerubia & Olivo-Marin, Applied Optics 46(10), 2007): 0.42 lambda N on the sensor, the physics
-  // noise model's blur (calc::diffraction_sigma_px, one function for both).
+  // Diffraction: the Airy core as a Gaussian of sigma = 0.21 lambda / NA, NA = 1 / (2 N_w) (Zhang,
+  // Zerubia & Olivo-Marin, Applied Optics 46(10), 2007): 0.42 lambda N_w on the sensor, N_w = N (1 + m)
+  // the working F-number at the camera's focus (CameraModel::working_f_number), the physics noise
+  // model's blur (calc::diffraction_sigma_px, one function for both).
   const double pixel_um = sc.pixel_um > 0 ? sc.pixel_um : 5.0;
   // With an aperture (DESIGN.md "Optics") the depth of field's blur circle, diameter c: a uniform
   // disc, whose Gaussian equivalent has sigma c / 4 (the disc's variance per axis, c^2 / 16), as
   // the physics noise model adds it (calc::line_width_on_sensor_px).
-  const double sigma_diffraction_px = calc::diffraction_sigma_px(spec.laser.wavelength_nm, sc.f_number, pixel_um);
+  const double sigma_diffraction_px = calc::diffraction_sigma_px(spec.laser.wavelength_nm, cam.working_f_number(sc.f_number), pixel_um);
   const double sigma_defocus_px = cam.f_number ? 0.25 * cam.blur_px(cam.T_cam_from_rig * p) : 0.0;
   const double sigma_blur_px = std::hypot(sigma_diffraction_px, sigma_defocus_px);
   ColumnProfile prof;

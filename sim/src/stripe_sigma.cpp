@@ -155,8 +155,10 @@ detail::PointSigma::PointSigma(const std::vector<CameraModel>& cameras, const La
     const PhysicsNoiseSpec::PerCamera& pc = ph.cameras[c];
     (void)calc::speckle_sin_u_obs(pc.f_mm, pc.f_number, 1e300);  // checks f and N
     const double pupil = pc.f_mm / pc.f_number;
-    // The lens' diffraction blur of the line, a per-camera constant (its square).
-    const double blur_px = calc::diffraction_width_px(ph.wavelength_used_nm, pc.f_number, cameras[c].pitch_mm * 1e3);
+    // The lens' diffraction blur of the line, a per-camera constant (its square), at the working
+    // F-number N (1 + m) of the camera's focus (its principal distance's; m = 0 focused at infinity).
+    const double blur_px = calc::diffraction_width_px(ph.wavelength_used_nm, cameras[c].working_f_number(pc.f_number),
+                                                      cameras[c].pitch_mm * 1e3);
     // sigma_z = C lambda / (2 pi sin u_obs sin theta) with sin u_obs = (f / N) / (2 dist)
     // (Dorsch et al. 1994; calc::speckle_sigma_z_mm, calc::speckle_sin_u_obs)
     const CameraModel& cam = cameras[c];

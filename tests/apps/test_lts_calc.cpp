@@ -209,18 +209,20 @@ TEST_CASE("lts-calc: speckle, peak detection and the binding limit on the paper'
   CHECK(j["pixel_ps_z_mm"].get<double>() == doctest::Approx(0.02578125).epsilon(1e-12).scale(0));
   CHECK(j["binding_limit"] == "pixel");
   // C scales it; --peak gauss with a 0.2 mm line at SNR 5: w = 0.2 cos 30 / ps_v = 13.437 px,
-  // seen with the lens' diffraction blur 1.68 x 0.66 x 8 / 6.4453125 = 1.37610 px (1/e^2 full
-  // width) in quadrature, 13.507 px; sigma_v the library's model at that width and snr
-  // (calc::peak_sigma_v_px, validated in tests/calc and tests/sim: 1.589 px; the centred line's
-  // first order s^2 e^(1 / 2 s^2) / (sqrt 2 SNR), s = w / 4, was 1.668 px at 13.437 px), sigma_z = sigma_v ps_v / sin 30
+  // seen with the lens' diffraction blur at the working F-number N (1 + m) = 8 x 1.5 = 12 (the
+  // lens focused at d, m = 50 / 100): 1.68 x 0.66 x 12 / 6.4453125 = 2.064384 px (1/e^2 full width;
+  // 1.37610 px at N itself) in quadrature, 13.594 px; sigma_v the library's model at that width
+  // and snr (calc::peak_sigma_v_px, validated in tests/calc and tests/sim: 1.598 px; the centred
+  // line's first order s^2 e^(1 / 2 s^2) / (sqrt 2 SNR), s = w / 4, was 1.668 px at 13.437 px), sigma_z = sigma_v ps_v / sin 30
   const auto k = json_of(kPaper + " --wavelength-nm 660 --f-number 8 --speckle-contrast 0.5 --line-width-mm 0.2 --snr 5 --peak gauss");
   CHECK(k["speckle_sigma_z_mm"].get<double>() == doctest::Approx(speckle / 2).epsilon(1e-9).scale(0));
-  const double geom_px = 0.2 * std::cos(30.0 * pi / 180.0) / 0.012890625, blur_px = 1.68 * 0.66 * 8 / 6.4453125;
+  const double geom_px = 0.2 * std::cos(30.0 * pi / 180.0) / 0.012890625, blur_px = 1.68 * 0.66 * 12 / 6.4453125;
   const double w_px = std::hypot(geom_px, blur_px);
   const double sv = lts::calc::peak_sigma_v_px(lts::calc::PeakDetector::gaussian_fit, w_px, 5);
-  CHECK(w_px == doctest::Approx(13.507).epsilon(1e-4).scale(0));
-  CHECK(sv == doctest::Approx(1.589).epsilon(1e-3).scale(0));
+  CHECK(w_px == doctest::Approx(13.594).epsilon(1e-4).scale(0));
+  CHECK(sv == doctest::Approx(1.598).epsilon(1e-3).scale(0));
   CHECK(k["geometric_line_width_px"].get<double>() == doctest::Approx(geom_px).epsilon(1e-12).scale(0));
+  CHECK(k["blur_working_f_number"].get<double>() == doctest::Approx(12).epsilon(1e-12).scale(0));
   CHECK(k["blur_width_px"].get<double>() == doctest::Approx(blur_px).epsilon(1e-12).scale(0));
   CHECK(k["line_width_px"].get<double>() == doctest::Approx(w_px).epsilon(1e-12).scale(0));
   CHECK(k["peak_sigma_v_px"].get<double>() == doctest::Approx(sv).epsilon(1e-12).scale(0));

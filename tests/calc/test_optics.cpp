@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <stdexcept>
 #include <string>
 
 #include "lts/calc/design.hpp"
@@ -70,6 +71,28 @@ TEST_CASE("thin lens: closed forms and the Gaussian lens equation") {
       CHECK(1 / d + 1 / b == doctest::Approx(1 / f).epsilon(1e-13).scale(0));          // Gaussian equation
       CHECK(thin_lens_image(1.0, d, f).y == doctest::Approx(-magnification(f, d)).epsilon(1e-12).scale(0));
     }
+}
+
+TEST_CASE("working F-number: N (1 + m) at the focus, by hand and from the traced image-side cone") {
+  // Hand calculation: f 16 mm focused at 320 mm (the plate's camera, examples/plate_flatness.toml):
+  // m = 16 / (320 - 16) = 16 / 304 = 0.0526316, N_w = 8 x 320 / 304 = 8.4210526 at N 8,
+  // 1.4 x 320 / 304 = 1.4736842 at the lens' widest N 1.4; the paper's f 50 at 150: m 0.5, N_w 12.
+  CHECK(working_f_number(8, magnification(16, 320)) == doctest::Approx(8.4210526315789474).epsilon(1e-14).scale(0));
+  CHECK(working_f_number(1.4, 16.0 / 304.0) == doctest::Approx(1.4736842105263158).epsilon(1e-14).scale(0));
+  CHECK(working_f_number(8, magnification(50, 150)) == doctest::Approx(12).epsilon(1e-14).scale(0));
+  CHECK(working_f_number(2.8, 0) == 2.8);  // focused at infinity: the lens' F-number
+  // The image-side cone: the marginal ray from the axial point at d through the pupil's edge
+  // (radius f / 2N) meets the axis at the image, z' = thin_lens_image(...).z (traced above); its
+  // slope's half-angle u' has 1 / (2 tan u') = N z' / f, the paraxial working F-number.
+  for (double f : {8.0, 16.0, 50.0})
+    for (double d : {1.5 * f, 20.0 * f, 300.0 * f})
+      for (double n : {1.4, 4.0, 16.0}) {
+        const double zi = thin_lens_image(0.0, d, f).z, tan_u = (f / (2 * n)) / zi;
+        CHECK(working_f_number(n, magnification(f, d)) == doctest::Approx(1 / (2 * tan_u)).epsilon(1e-12).scale(0));
+      }
+  CHECK_THROWS_AS(working_f_number(0, 0.1), std::invalid_argument);
+  CHECK_THROWS_AS(working_f_number(8, -0.1), std::invalid_argument);
+  CHECK_THROWS_AS(working_f_number(8, std::nan("")), std::invalid_argument);
 }
 
 TEST_CASE("solver, thin lens: alternative knowns give the same design") {

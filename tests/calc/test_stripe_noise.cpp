@@ -447,9 +447,11 @@ TEST_CASE("working point: the line width that would leave the peak detector its 
 }
 
 TEST_CASE("working point: the lens' diffraction blur widens the line seen, and the best width is searched with it") {
-  // The same E55 design at N 8 with its 9.5 um pixels: the blur 1.68 x 0.66 x 8 / 9.5 = 0.933726 px
-  // (1/e^2 full width, 660 nm), the 1.3253 px line seen sqrt(1.3253^2 + 0.9337^2) = 1.6212 px wide; the
-  // best width searched here over a fine grid of geometric widths, each seen with the blur.
+  // The same E55 design at N 8 with its 9.5 um pixels, focused at its standoff (m = 16 / 271.5):
+  // the working F-number N_w = 8 x 287.5 / 271.5 = 8.471455, the blur 1.68 x 0.66 x N_w / 9.5 =
+  // 0.988753 px (1/e^2 full width, 660 nm; 0.933726 px at N itself), the 1.3253 px line seen
+  // sqrt(1.3253^2 + 0.98875^2) = 1.6535 px wide; the best width searched here over a fine grid of
+  // geometric widths, each seen with the blur.
   WorkingPointNoiseInputs in;
   in.f_mm = 16;
   in.d_mm = 287.5;
@@ -465,13 +467,17 @@ TEST_CASE("working point: the lens' diffraction blur widens the line seen, and t
   in.pixel_um = 9.5;
   const WorkingPointNoise r = working_point_noise(in);
   const double beta = 31.29 * kDeg;
-  const double geom = 0.25 * std::cos(beta) / in.ps_v_mm, blur = 1.68 * 0.66 * 8 / 9.5;
+  const double n_w = 8 * 287.5 / 271.5;
+  const double geom = 0.25 * std::cos(beta) / in.ps_v_mm, blur = 1.68 * 0.66 * n_w / 9.5;
   REQUIRE(r.blur_width_px);
+  REQUIRE(r.blur_working_f_number);
+  CHECK(*r.blur_working_f_number == doctest::Approx(n_w).epsilon(1e-14).scale(0));
+  CHECK(*r.blur_width_px == doctest::Approx(0.988753).epsilon(1e-6).scale(0));
   CHECK(*r.blur_width_px == doctest::Approx(blur).epsilon(1e-12).scale(0));
   CHECK(*r.geometric_line_width_px == doctest::Approx(geom).epsilon(1e-12).scale(0));
   CHECK(*flat.line_width_px == doctest::Approx(geom).epsilon(1e-12).scale(0));
   CHECK(*r.line_width_px == doctest::Approx(std::sqrt(geom * geom + blur * blur)).epsilon(1e-12).scale(0));
-  CHECK(*r.line_width_px == doctest::Approx(1.6212).epsilon(1e-4).scale(0));
+  CHECK(*r.line_width_px == doctest::Approx(1.6535).epsilon(1e-4).scale(0));
   CHECK(*r.peak_sigma_v_px == doctest::Approx(peak_sigma_v_px(PeakDetector::centre_of_gravity, *r.line_width_px, 70))
                                   .epsilon(1e-12).scale(0));
   CHECK(*r.peak_sigma_v_px < *flat.peak_sigma_v_px);  // the blur unlocks the pixels a little
@@ -488,6 +494,39 @@ TEST_CASE("working point: the lens' diffraction blur widens the line seen, and t
   const double best_g = *r.best_line_width_mm * std::cos(beta) / in.ps_v_mm;
   CHECK(std::abs(best_g - fine_g) <= 0.125);
   CHECK(*r.best_line_width_px == doctest::Approx(std::sqrt(best_g * best_g + blur * blur)).epsilon(1e-9).scale(0));
+}
+
+TEST_CASE("working point: the diffraction blur at the working F-number N (1 + m) of the lens' focus") {
+  // The plate's camera (examples/plate_flatness.toml): f 16 mm at 320 mm, 4.8 um pixels, 660 nm.
+  // Focused at the working point: m = 16 / 304, N_w = N x 320 / 304; at N 8 the blur is
+  // 1.68 x 0.66 x 8.4210526 / 4.8 = 1.9452632 px against 1.848 px at N itself (+5.26 %), at the
+  // lens' widest N 1.4: 0.3404211 px. A focus elsewhere (focus_mm) sets m: at 1000 mm,
+  // m = 16 / 984, N_w = 8 x 1000 / 984 = 8.1300813.
+  WorkingPointNoiseInputs in;
+  in.f_mm = 16;
+  in.d_mm = 320;
+  in.beta_deg = 30;
+  in.ps_v_mm = 4.8e-3 * (320 - 16) / 16;
+  in.ps_z_mm = in.ps_v_mm / 0.5;
+  in.line_width_mm = 0.1;
+  in.snr = 70;
+  in.wavelength_nm = 660;
+  in.f_number = 8;
+  in.pixel_um = 4.8;
+  const WorkingPointNoise r = working_point_noise(in);
+  REQUIRE(r.blur_width_px);
+  CHECK(*r.blur_working_f_number == doctest::Approx(8.4210526315789474).epsilon(1e-14).scale(0));
+  CHECK(*r.blur_width_px == doctest::Approx(1.9452631578947368).epsilon(1e-13).scale(0));
+  CHECK(*r.blur_width_px > 1.05 * diffraction_width_px(660, 8, 4.8));  // not the lens' N
+  const double geom = 0.1 * std::cos(30 * kDeg) / in.ps_v_mm;
+  CHECK(*r.line_width_px == doctest::Approx(std::hypot(geom, 1.9452631578947368)).epsilon(1e-12).scale(0));
+  in.f_number = 1.4;
+  CHECK(*working_point_noise(in).blur_width_px == doctest::Approx(0.34042105263157896).epsilon(1e-13).scale(0));
+  in.f_number = 8;
+  in.focus_mm = 1000;
+  CHECK(*working_point_noise(in).blur_working_f_number == doctest::Approx(8000.0 / 984).epsilon(1e-14).scale(0));
+  in.focus_mm = 16;  // no real image
+  CHECK_THROWS_AS(working_point_noise(in), std::invalid_argument);
 }
 
 TEST_CASE("PeakSigmaCurve: peak_sigma_v_px at one detector and snr, tabulated") {

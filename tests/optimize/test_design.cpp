@@ -412,7 +412,8 @@ TEST_CASE("plate: each design's speckle and peak sigma_z by the closed forms, --
   // By hand (DESIGN.md "Stripe noise from physics"): sin u = (f / N) / 2d, speckle
   // lambda / (2 pi sin u sin beta) with N the design's aperture (choose_aperture); ps_v = (d - f)
   // pixel / f (the lens focused at d), the line seen w cos beta / ps_v wide (1.35 px here) and
-  // with the lens' diffraction blur 1.68 lambda N / pixel in quadrature, the
+  // with the lens' diffraction blur 1.68 lambda N_w / pixel in quadrature (N_w = N (1 + m) =
+  // N d / (d - f), the working F-number of the lens focused at d), the
   // Gaussian fit's sigma_v at that width and SNR calc::peak_sigma_v_px (its model is validated in
   // tests/calc and tests/sim; here the design's wiring), peak sigma_z = sigma_v ps_v / sin beta.
   const double d = c.design.standoff_mm, beta = c.design.tilt_deg * M_PI / 180, f = lens.f_mm;
@@ -421,7 +422,8 @@ TEST_CASE("plate: each design's speckle and peak sigma_z by the closed forms, --
   const double speckle = laser.wavelength_nm * 1e-6 / (2 * M_PI * sin_u * std::sin(beta));
   const double ps_v = (d - f) * c.pair.camera->pixel_um * 1e-3 / f;
   const double w = calc::line_width_at_mm(laser.line_width_mm, laser.line_width_vs_distance, c.design.laser_height_mm);
-  const double blur_px = 1.68 * laser.wavelength_nm * 1e-3 * n / c.pair.camera->pixel_um;
+  const double n_w = n * d / (d - f);
+  const double blur_px = 1.68 * laser.wavelength_nm * 1e-3 * n_w / c.pair.camera->pixel_um;
   const double w_px = std::max(calc::kMinLineWidthPx, std::hypot(w * std::cos(beta) / ps_v, blur_px));
   REQUIRE(c.stripe.blur_width_px);
   CHECK(*c.stripe.blur_width_px == doctest::Approx(blur_px).epsilon(1e-12).scale(0));

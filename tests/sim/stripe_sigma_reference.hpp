@@ -2,8 +2,8 @@
 // An oracle for Simulator::stripe_sigma (DESIGN.md "Stripe noise from physics"): each point's
 // sigma written the plain way, every term through the calc closed form it names
 // (calc::speckle_sin_u_obs, calc::speckle_sigma_z_mm, calc::line_width_at_mm,
-// calc::Intrinsics::image_from_camera, calc::diffraction_width_px, calc::line_width_on_sensor_px,
-// calc::PeakSigmaCurve) at every point, the normal from the triangle's vertices, nothing
+// calc::Intrinsics::image_from_camera, calc::working_f_number, calc::diffraction_width_px,
+// calc::line_width_on_sensor_px, calc::PeakSigmaCurve) at every point, the normal from the triangle's vertices, nothing
 // precomputed. It is the simulator's first implementation (before the
 // per-call constants of 2026-12-22), kept here so that tests/sim/test_stripe_sigma.cpp can check
 // the fast one against it bit for bit and bench/bench_noise_models.cpp can time both in one run.
@@ -16,6 +16,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "lts/calc/optics.hpp"
 #include "lts/calc/stripe_noise.hpp"
 #include "lts/sim/scene.hpp"
 #include "lts/sim/simulator.hpp"
@@ -82,8 +83,10 @@ inline ReferenceSigma reference_stripe_sigma(const sim::Simulator& simulator, co
           if (a && b) w_px = std::abs(a->y() - b->y());
         }
       }
-      // seen with the lens' diffraction blur and, with an aperture, the blur circle (DESIGN.md "Optics")
-      w_px = calc::line_width_on_sensor_px(w_px, calc::diffraction_width_px(ph.wavelength_used_nm, pc.f_number, cam.pitch_mm * 1e3),
+      // seen with the lens' diffraction blur (at the working F-number N (1 + m), m at the camera's
+      // focus, 0 focused at infinity) and, with an aperture, the blur circle (DESIGN.md "Optics")
+      const double n_w = calc::working_f_number(pc.f_number, cam.focus_mm ? calc::magnification(cam.f_mm, *cam.focus_mm) : 0.0);
+      w_px = calc::line_width_on_sensor_px(w_px, calc::diffraction_width_px(ph.wavelength_used_nm, n_w, cam.pitch_mm * 1e3),
                                            cam.f_number ? cam.blur_px(cam.T_cam_from_rig * p) : 0.0);
       const double sv_peak = peak[static_cast<std::size_t>(o.camera)](w_px);
       const double sv_speckle = sz_speckle / g;

@@ -135,7 +135,7 @@ lts::sim::StripeSpec without_sensor_noise(lts::sim::StripeSpec spec) {
 
 TEST_CASE("radiometric frame of the plate: the brightest pixel from the light budget, 16-bit PNG of the numbers") {
   // The plate scene of test_stripe_image.cpp ("a column's profile on the plate"): its hand light
-  // budget gives 31 510 e peak at 100 us; at 20 us 6302 e, sigma 0.65016 px. A 12-bit sensor of the
+  // budget gives 31 091 e peak at 100 us; at 20 us 6218 e, sigma 0.65890 px. A 12-bit sensor of the
   // default 10 000 e well: gain (2^12 - 1) / 10 000 DN per e, read noise 5 e.
   const auto scene = lts::test::scene_from(
       lts::test::plate_scene(300, 30, "", "[stripe]\nexposure_us = 20\nbit_depth = 12\n"));
@@ -162,10 +162,10 @@ TEST_CASE("radiometric frame of the plate: the brightest pixel from the light bu
     e_max = std::max(e_max, e);
     peak_e = std::max(peak_e, p.peak_e);
   }
-  // The light budget by hand: 31 510 e x 20 / 100, and a centred pixel's share of a sigma 0.65016
-  // Gaussian, sqrt(2 pi) 0.65016 (2 Phi(0.5 / 0.65016) - 1) = 0.9077: at most 5720 e.
-  CHECK(peak_e == doctest::Approx(6302).epsilon(3e-3).scale(0));
-  CHECK(e_max <= 6302 * std::sqrt(2 * std::numbers::pi) * 0.65016 * (2 * phi(0.5 / 0.65016) - 1) * 1.003);
+  // The light budget by hand: 31 091 e x 20 / 100, and a centred pixel's share of a sigma 0.65890
+  // Gaussian, sqrt(2 pi) 0.65890 (2 Phi(0.5 / 0.65890) - 1) = 0.9118: at most 5670 e.
+  CHECK(peak_e == doctest::Approx(6218).epsilon(3e-3).scale(0));
+  CHECK(e_max <= 6218 * std::sqrt(2 * std::numbers::pi) * 0.65890 * (2 * phi(0.5 / 0.65890) - 1) * 1.003);
   CHECK(e_max > 4000);
   const unsigned brightest = *std::max_element(img.dn.begin(), img.dn.end());
   // Shot noise sqrt(e) and 5 e of read noise; the brightest of the ~2000 pixels near the peaks
@@ -206,7 +206,7 @@ TEST_CASE("radiometric frame of the plate: the brightest pixel from the light bu
 }
 
 TEST_CASE("radiometric frame of the plate: saturation clips at the full well, an 8-bit sensor writes 8 bits") {
-  // 100 us: 31 510 e peak, three times the 10 000 e well: the line's centre reads 2^bits - 1.
+  // 100 us: 31 091 e peak, three times the 10 000 e well: the line's centre reads 2^bits - 1.
   for (int bits : {8, 12}) {
     const auto scene = lts::test::scene_from(
         lts::test::plate_scene(300, 30, "", "[stripe]\nbit_depth = " + std::to_string(bits) + "\n"));
@@ -332,11 +332,11 @@ TEST_CASE("speckle gains: a column's centroid spreads as the 1D speckle model's,
 }
 
 TEST_CASE("detect_lines' diagnostics: saturated columns by the light budget, the line's sigma on the sensor") {
-  // The plate: at 100 us the line's peak is 31 510 e, so a pixel at the centre collects about
-  // 28 700 e (sqrt(2 pi) 0.65 (2 Phi(0.5 / 0.65) - 1) of the peak), and even a line centred on a
+  // The plate: at 100 us the line's peak is 31 091 e, so a pixel at the centre collects about
+  // 28 300 e (sqrt(2 pi) 0.66 (2 Phi(0.5 / 0.66) - 1) of the peak), and even a line centred on a
   // pixel edge puts over 10 000 e in each of its two pixels: every rendered column reaches the
-  // 10 000 e well. At 20 us (6302 e peak, at most 5720 e in a pixel, shot noise 76 e) none does.
-  // The line's sigma on the sensor is 0.65016 px at the centre column (the frame test above).
+  // 10 000 e well. At 20 us (6218 e peak, at most 5670 e in a pixel, shot noise 75 e) none does.
+  // The line's sigma on the sensor is 0.65890 px at the centre column (the frame test above).
   for (const double exposure_us : {100.0, 20.0}) {
     CAPTURE(exposure_us);
     const auto scene = lts::test::scene_from(lts::test::plate_scene(
@@ -356,7 +356,7 @@ TEST_CASE("detect_lines' diagnostics: saturated columns by the light budget, the
       CHECK(d.saturated == d.columns);
     else
       CHECK(d.saturated == 0);
-    CHECK(d.sigma_median_px == doctest::Approx(0.65016).epsilon(0.02).scale(0));
+    CHECK(d.sigma_median_px == doctest::Approx(0.65890).epsilon(0.02).scale(0));
   }
 }
 

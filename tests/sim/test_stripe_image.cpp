@@ -89,17 +89,18 @@ TEST_CASE("a column's profile on the plate: projected width and light budget by 
   // Width: the sheet's sigma 0.1 / 4 = 0.025 mm along Y on the flat top (no widening: the normal
   // is in the laser plane), seen 300 mm away across a ray at 30 deg to the laser plane:
   // fx 0.025 cos 30 / 300 with fx = b / 0.006875 = 8727.27 px, b = 50 x 300 / (300 - 50) = 60 mm
-  // (the lens focused at the standoff, DESIGN.md "Optics") -> 0.62984 px; diffraction
-  // 0.42 x 0.66 um x 4 / 6.875 um = 0.16128 px; in quadrature 0.65016 px.
-  const double sg = 8727.273 * 0.025 * std::cos(std::numbers::pi / 6) / 300, sb = 0.42 * 0.66 * 4 / 6.875;
+  // (the lens focused at the standoff, DESIGN.md "Optics") -> 0.62984 px; diffraction at the
+  // working F-number N (1 + m) = 4 x 1.2 = 4.8 (m = 50 / 250 at the focus):
+  // 0.42 x 0.66 um x 4.8 / 6.875 um = 0.193536 px (0.16128 px at N itself); in quadrature 0.65890 px.
+  const double sg = 8727.273 * 0.025 * std::cos(std::numbers::pi / 6) / 300, sb = 0.42 * 0.66 * 4.8 / 6.875;
   CHECK(prof.sigma_px == doctest::Approx(std::hypot(sg, sb)).epsilon(2e-3).scale(0));
-  CHECK(prof.sigma_px == doctest::Approx(0.65016).epsilon(2e-3).scale(0));
+  CHECK(prof.sigma_px == doctest::Approx(0.65890).epsilon(2e-3).scale(0));
   // Light budget: line length 2 x 390 tan 15 deg = 209.00 mm; E_b = 0.01 W / (209.00 x sqrt(2 pi)
   // x 0.025) = 7.6354e-4 W/mm2; image E_i = 0.5 E_b / (4 x 4^2 x (1 + m)^2) with m = b / z = 60 /
   // 300 = 50 / (300 - 50) = 0.2: 4.1425e-6 W/mm2; on one pixel (6.875 um)^2 for 100 us: 1.9580e-14 J = 65 053
   // photons of h c / 660 nm = 3.0098e-19 J, x QE 0.5 = 32 526 e; lowered by the blur by
-  // 0.62984 / 0.65016: 31 510 e.
-  CHECK(prof.peak_e == doctest::Approx(31510).epsilon(3e-3).scale(0));
+  // 0.62984 / 0.65890: 31 091 e.
+  CHECK(prof.peak_e == doctest::Approx(31091).epsilon(3e-3).scale(0));
   CHECK(prof.v_px == centre->uv.y());
   // The override.
   lts::sim::StripeSpec fixed = spec;

@@ -77,12 +77,14 @@ TEST_CASE("physics noise: speckle and the peak detector at the plate's working p
   // laser: theta = beta, sin u_obs = (50 / 8) / 300, the pixel footprint of the lens focused at d (DESIGN.md
   // "Optics") ps_v = (d - f) pixel / f = 0.01375 mm, the height per pixel g = ps_v / sin beta =
   // 0.0275 mm, the 0.2 mm line seen 0.2 cos 30 / ps_v = 12.597 px wide.
-  // The lens' diffraction blur, 1.68 lambda N / pixel = 1.68 x 0.66 x 8 / 6.875 = 1.29024 px
-  // (1/e^2 full width), in quadrature: 12.663 px.
+  // The lens' diffraction blur, 1.68 lambda N_w / pixel at the working F-number of the lens focused
+  // at d, N_w = N (1 + m) = 8 x (1 + 50 / 100) = 12: 1.68 x 0.66 x 12 / 6.875 = 1.93536 px (1/e^2
+  // full width; 1.29024 px at N itself), in quadrature: 12.745 px.
   const double speckle = calc::speckle_sigma_z_mm(660, (50.0 / 8.0) / 300.0, 30 * kDeg);  // 10.08 um
   const double ps_v = (150 - 50) * 6.875e-3 / 50, g = ps_v / std::sin(30 * kDeg);
-  const double blur_px = 1.68 * 0.66 * 8 / 6.875;
+  const double blur_px = 1.68 * 0.66 * (8 * 1.5) / 6.875;
   const double w_px = std::hypot(0.2 * std::cos(30 * kDeg) / ps_v, blur_px);
+  CHECK(w_px == doctest::Approx(12.745).epsilon(1e-4).scale(0));
   SUBCASE("speckle alone (a noiseless detector: snr 1e9)") {
     const sim::Scene scene = test::scene_from(test::plate_scene(150, 30, "", kPhysics + "snr = 1e9\n"));
     test::Run run = test::run_scene(scene);
@@ -129,9 +131,9 @@ TEST_CASE("physics noise: speckle and the peak detector at the plate's working p
     CHECK(ideal[0].uv.y() == run.result.observations[0].uv.y());
   }
   SUBCASE("a line narrower than the blur: 0.01 mm, centre of gravity, no speckle") {
-    // geometric 0.01 cos 30 / ps_v = 0.62984 px, seen sqrt(0.62984^2 + 1.29024^2) = 1.43577 px;
-    // without the blur (the model before) sigma_v would be that of the 0.63 px line, 0.27 px
-    // against 0.21 px
+    // geometric 0.01 cos 30 / ps_v = 0.62984 px, seen sqrt(0.62984^2 + 1.93536^2) = 2.03527 px
+    // (1.43577 px with the blur at N rather than N_w); without the blur sigma_v would be that of
+    // the 0.63 px line
     const std::string narrow = "[noise]\nmodel = \"physics\"\nwavelength_nm = 660\nf_number = 8\n"
                                "line_width_mm = 0.01\npeak = \"cog\"\nspeckle_contrast = 0\nsnr = 70\n";
     const sim::Scene scene = test::scene_from(test::plate_scene(150, 30, "", narrow));
@@ -139,7 +141,7 @@ TEST_CASE("physics noise: speckle and the peak detector at the plate's working p
     run.prepared.simulator->stripe_sigma(run.result, run.prepared.cameras, run.prepared.laser,
                                          run.prepared.trajectory, scene.noise);
     const double geom = 0.01 * std::cos(30 * kDeg) / ps_v, seen = std::hypot(geom, blur_px);
-    CHECK(seen == doctest::Approx(1.43577).epsilon(1e-5).scale(0));
+    CHECK(seen == doctest::Approx(2.03527).epsilon(1e-5).scale(0));
     const double sv = calc::peak_sigma_v_px(calc::PeakDetector::centre_of_gravity, seen, 70);
     const double sv_geom = calc::peak_sigma_v_px(calc::PeakDetector::centre_of_gravity, geom, 70);
     CAPTURE(sv);
@@ -468,7 +470,8 @@ TEST_CASE("physics noise: a narrow line's sigma_v, the lens blur included, again
   // The plate rolled 2 deg about y, so that the line crosses the rows (about 60 px of v over the
   // columns) and the points' sub-pixel phases spread over the pixel, as the model's sigma_v assumes;
   // the paper's camera at 150 mm, 30 deg; a 0.01 mm line (0.63 px geometric), 660 nm, N 16: the
-  // blur 1.68 x 0.66 x 16 / 6.875 = 2.58 px. The stripe rendered (lts-sim --peaks) with the same
+  // blur at the working F-number 16 x 1.5 = 24 (m 0.5), 1.68 x 0.66 x 24 / 6.875 = 3.87 px (2.58 px
+  // at N itself). The stripe rendered (lts-sim --peaks) with the same
   // line, aperture and signal (the peak 0.5 of a 10 000 e- well, 10 e- read noise: snr 70.0, the
   // physics model's light budget) and found by the centre of gravity: the rms of the detected v
   // less the ideal, against the rms of the model's sigma_v (speckle off, C = 0). The model before
@@ -515,7 +518,8 @@ TEST_CASE("physics noise: a narrow line's sigma_v, the lens blur included, again
   const double before = model_rms(geometric_only);
   MESSAGE("rendered rms " << rendered << " px, model with the blur " << model << " px, geometric width alone " << before
                           << " px");
-  // measured: rendered 0.0618 px, the model 0.0616 px (0.2 % off), the geometric width alone 0.246 px
+  // measured: rendered 0.0758 px, the model 0.0755 px (0.5 % off), the geometric width alone 0.247 px
+  // (with the blur at N rather than N_w in both: 0.0618 and 0.0616 px)
   CHECK(std::abs(model / rendered - 1) < 0.05);
   CHECK(std::abs(before / rendered - 1) > 0.5);
 }
@@ -525,7 +529,8 @@ TEST_CASE("physics noise: the depth of field's blur circle in the line width, ag
   // The camera's aperture N 4 focused 0.4 mm beyond the plate's centre (focus_mm 150.4), the plate
   // rolled 0.5 deg: each point's blur circle c = f^2 |z - d| / (N z (d - f)) / pixel (thin lens,
   // calc::blur_circle_mm) is 0.5-5 px across the columns (blur_max_px 8 keeps them all), against a
-  // geometric 0.63 px and a diffraction 1.68 x 0.66 x 4 / 6.875 = 0.645 px. The model (c's
+  // geometric 0.63 px and a diffraction 1.68 x 0.66 x 5.992 / 6.875 = 0.966 px (the working
+  // F-number 4 x 150.4 / 100.4 = 5.992 of the focus; 0.645 px at N). The model (c's
   // Gaussian equivalent: sigma c / 4) against the rendered stripe, which blurs alike; and the model
   // without the blur circle (the cameras' aperture removed for the sigma alone).
   const sim::Scene scene = test::scene_from(rolled_plate(
@@ -571,6 +576,7 @@ TEST_CASE("physics noise: the depth of field's blur circle in the line width, ag
   const double without = model_rms(pinholes);
   MESSAGE("rendered rms " << rendered << " px, model with the blur circle " << model << " px, without it " << without
                           << " px; blur circle " << c_min << "-" << c_max << " px");
+  // measured: rendered 0.0673 px, the model 0.0651 px (3.3 % off), without the blur circle 0.210 px
   CHECK(std::abs(model / rendered - 1) < 0.1);
   CHECK(std::abs(without / rendered - 1) > 0.5);
 }

@@ -19,6 +19,16 @@ enum class LensModel { thin_lens, pinhole };
 double image_distance_mm(double f_mm, double d_mm);
 // Thin lens: lateral magnification m = b / d = f / (d - f).
 double magnification(double f_mm, double d_mm);
+// The working (image-side) F-number of a lens of F-number N imaging at the magnification m of its
+// focus distance, pupil magnification 1: N_w = N (1 + m) (W. J. Smith, Modern Optical Engineering,
+// 4th ed., "working F-number": the image-side cone's half-angle u' has 1 / (2 sin u') = N b / f
+// = N (1 + m) with the sensor at the image distance b = f (1 + m) of the focus). The sensor sits at
+// the image distance of the focus distance whatever the point's own distance, so m is the focus
+// distance's, f / (d_focus - f) (magnification() above; 0 for a lens focused at infinity). It sets
+// the Airy pattern on the sensor (diffraction_sigma_px) and the camera equation's image irradiance
+// (sensor.hpp light_budget). Throws std::invalid_argument naming the input for N not a finite
+// positive number or m not a finite number >= 0.
+double working_f_number(double f_number, double magnification);
 // Thin lens: the standoff at which a sensor of size s sees the field cov: cov = s (d - f) / f,
 // so d = f (1 + cov / s).
 double standoff_for_field_mm(double cov_mm, double sensor_mm, double f_mm);

@@ -56,15 +56,17 @@ double line_width_seen_mm(double width_mm, double theta_rad, double incidence_ra
 // The lens' blur of the line on the sensor (DESIGN.md "Stripe noise from physics"). Diffraction:
 // the Airy pattern's core as a Gaussian of sigma = 0.21 lambda / NA (Zhang, Zerubia and
 // Olivo-Marin, Appl. Opt. 46(10), 2007, the paraxial widefield PSF), NA = 1 / (2 N) on the image
-// side, so sigma = kAiryGaussSigmaPerLambdaN lambda N on the sensor (N the F-number, the image at
-// the focal distance; a least-squares Gaussian fit to the line-spread function, the Airy pattern
-// integrated along the line, gives 0.418 lambda N, tests/calc/test_stripe_noise.cpp).
+// side, so sigma = kAiryGaussSigmaPerLambdaN lambda N on the sensor (a least-squares Gaussian fit
+// to the line-spread function, the Airy pattern integrated along the line, gives 0.418 lambda N,
+// tests/calc/test_stripe_noise.cpp). N here is the image-side working F-number N_w = N (1 + m) of
+// the lens focused at magnification m (optics.hpp working_f_number): the lens' F-number itself
+// only for a lens focused at infinity. Every caller passes N_w.
 inline constexpr double kAiryGaussSigmaPerLambdaN = 0.42;
-// Its sigma in pixels, kAiryGaussSigmaPerLambdaN (wavelength_nm 1e-3) f_number / pixel_um, and its
+// Its sigma in pixels, kAiryGaussSigmaPerLambdaN (wavelength_nm 1e-3) N_w / pixel_um, and its
 // 1/e^2 full width, 4 sigma. Throw std::invalid_argument naming the input for a wavelength, F-number
 // or pixel that is not a finite positive number.
-double diffraction_sigma_px(double wavelength_nm, double f_number, double pixel_um);
-double diffraction_width_px(double wavelength_nm, double f_number, double pixel_um);
+double diffraction_sigma_px(double wavelength_nm, double working_f_number, double pixel_um);
+double diffraction_width_px(double wavelength_nm, double working_f_number, double pixel_um);
 // The line's 1/e^2 full width on the sensor: the geometric width (the sheet cut by the surface
 // and projected, px, >= 0), the diffraction blur's (1/e^2 full width, px, >= 0) and the defocus
 // blur circle's diameter c (px, >= 0; its Gaussian equivalent has sigma c / 4, the uniform disc's
@@ -234,8 +236,11 @@ struct WorkingPointNoiseInputs {
   double shot_fraction = 0;             // PeakNoise's: 0 white (an snr given), else the light budget's
   // The pitch (um) of the pixels ps_v is the footprint of (a colour sensor's channel pitch): with
   // f_number, the lens' diffraction blur of the line (diffraction_width_px at wavelength_nm, else
-  // kDefaultLaserWavelengthNm of sensor.hpp) widens the line seen; absent, no blur.
+  // kDefaultLaserWavelengthNm of sensor.hpp, and at the working F-number N (1 + m), m the
+  // magnification f / (focus - f) at the focus distance) widens the line seen; absent, no blur.
   std::optional<double> pixel_um;
+  // The lens' focus distance (mm, > f_mm); absent: d_mm, the lens focused at the working point.
+  std::optional<double> focus_mm;
   PeakDetector detector = PeakDetector::centre_of_gravity;
 };
 struct WorkingPointNoise {
@@ -244,6 +249,7 @@ struct WorkingPointNoise {
   std::optional<double> line_width_px;  // seen on the sensor: the geometric width and the blur's
   std::optional<double> geometric_line_width_px;  // the sheet cut by the part and projected alone
   std::optional<double> blur_width_px;  // the lens' diffraction blur (1/e^2 full width), with pixel_um
+  std::optional<double> blur_working_f_number;  // N (1 + m), the F-number blur_width_px is computed at
   std::optional<double> peak_sigma_v_px;
   std::optional<double> peak_sigma_z_mm;
   // The line width on the sensor that would leave the detector its least sigma_v at this snr (the

@@ -45,6 +45,11 @@ struct CameraModel {
   // sensor (DESIGN.md "Scheimpflug"): the aperture times the defocus along the point's chief ray
   // over its image distance; blur_px(p_cam.z()) without a tilt.
   double blur_px(const Eigen::Vector3d& p_cam) const;
+  // The image-side working F-number of a lens of F-number N on this camera (DESIGN.md "The lens'
+  // blur in the width"): calc::working_f_number(N, m), m = f / (focus_mm - f) the magnification
+  // at its focus distance (the sensor sits at that image distance whatever the point's), m = 0
+  // focused at infinity. What sets the diffraction blur on the sensor.
+  double working_f_number(double f_number) const;
   // Scheimpflug (DESIGN.md "Optics"): the sensor tilt of CameraSpec::scheimpflug_deg, held in
   // K.tilt (OpenCV tauX = -scheimpflug_deg, tauY = 0); 0: untilted.
   double scheimpflug_deg = 0;
