@@ -322,8 +322,9 @@ void read_motion(const Ctx& ctx, const toml::table& root, [[maybe_unused]] const
   }
 }
 
-// [noise] model and the physics model's keys; resolves them against the laser and the cameras
-// (read before [noise]) and the catalogue (DESIGN.md "Stripe noise from physics").
+// [noise] model and the physics model's keys; resolves them against the laser, the cameras and
+// [stripe] (all read before [noise], kSceneSections) and the catalogue (DESIGN.md "Stripe noise
+// from physics").
 void read_physics_noise(Section& s, const catalog::Catalog& devices, Scene& scene) {
   NoiseSpec& z = scene.noise;
   PhysicsNoiseSpec& ph = z.physics;
@@ -363,11 +364,28 @@ void read_physics_noise(Section& s, const catalog::Catalog& devices, Scene& scen
     else if (c.lens) pc.f_number = c.lens->working_f_number();
     else
       s.fail(nullptr, fmt::format("model = \"physics\" needs 'f_number' (camera '{}' names no catalogue lens)", c.name));
-    calc::WellFillBudget budget;  // calc/stripe_noise.hpp: its defaults where the catalogue has none
-    if (c.device && c.device->full_well_e) budget.full_well_e = *c.device->full_well_e;
-    if (c.device && c.device->read_noise_e) budget.read_noise_e = *c.device->read_noise_e;
-    // [noise] snr alone: white noise at it; else the budget's shot and read noise (calc::PeakNoise)
-    const calc::PeakNoise pn = ph.snr ? calc::PeakNoise{*ph.snr, 0.0} : calc::peak_noise_from_light_budget(budget);
+    // The light budget's sensor, one for the rendered stripe and this model (DESIGN.md "The SNR"):
+    // the scene's [stripe] values where given, else the catalogue camera's, else calc's defaults.
+    const StripeSceneSpec& st = scene.stripe;
+    calc::WellFillBudget budget;  // calc/stripe_noise.hpp: its defaults where neither has a figure
+    if (st.full_well_e > 0) budget.full_well_e = st.full_well_e;
+    else if (c.device && c.device->full_well_e) budget.full_well_e = *c.device->full_well_e;
+    if (st.read_noise_e >= 0) budget.read_noise_e = st.read_noise_e;
+    else if (c.device && c.device->read_noise_e) budget.read_noise_e = *c.device->read_noise_e;
+    // [noise] snr alone: white noise at it; else the shot and read noise (calc::PeakNoise) of
+    // [stripe] peak_electrons at the line's peak where given, else of the budget's well fill
+    calc::PeakNoise pn;
+    if (ph.snr) {
+      pn = calc::PeakNoise{*ph.snr, 0.0};
+    } else if (st.peak_electrons > 0) {
+      if (st.peak_electrons > budget.full_well_e)
+        s.fail(nullptr, fmt::format("model = \"physics\": [stripe] peak_electrons = {} exceeds the full well of {} e- "
+                                    "(camera '{}'): the model has no saturated line; lower it or give [noise] snr",
+                                    st.peak_electrons, budget.full_well_e, c.name));
+      pn = calc::peak_noise_from_electrons(st.peak_electrons, budget.read_noise_e);
+    } else {
+      pn = calc::peak_noise_from_light_budget(budget);
+    }
     pc.snr = pn.snr;
     pc.shot_fraction = pn.shot_fraction;
     ph.cameras.push_back(pc);
@@ -568,8 +586,8 @@ constexpr SceneSection kSceneSections[] = {
     {"laser", read_laser, detail::write_laser},
     {"camera", read_cameras, detail::write_cameras},
     {"motion", read_motion, detail::write_motion},
+    {"stripe", read_stripe, detail::write_stripe},  // before [noise]: the physics model takes its sensor
     {"noise", read_noise, detail::write_noise},
-    {"stripe", read_stripe, detail::write_stripe},
     {"coverage", read_coverage, detail::write_coverage},
     {"housing", read_housing, detail::write_housing},
     {"output", read_output, detail::write_output},

@@ -204,6 +204,60 @@ TEST_CASE("physics noise: the scene keys, the catalogue defaults and the errors"
   fails("[noise]\nsnr = 20\n", "'snr' needs model = \"physics\"");
 }
 
+TEST_CASE("physics noise: one sensor with the rendered stripe, [stripe] full_well_e, read_noise_e and peak_electrons") {
+  // The plate's camera (no full well or read noise in the catalogue: 10 000 e- and 10 e- by
+  // default). [stripe] gives a 20 000 e- well and 3 e- read noise; written after [noise] in the
+  // file, read before it. By hand (shot and read noise, EMVA 1288): S = 0.5 x 20 000 = 10 000 e-,
+  // snr = S / sqrt(S + r^2) = 10 000 / sqrt(10 009) = 99.955030, shot fraction S / (S + r^2) =
+  // 0.99910081; the defaults would give 70.014.
+  auto scene_with = [](const std::string& stripe) {
+    return test::scene_from(
+        "[part]\nmesh = \"plate.obj\"\n[[laser]]\norigin_mm = [0, 0, 400]\n"
+        "[[camera]]\ncamera = \"basler-aca1300-200um\"\nlens = \"computar-m1614-mp2\"\nstandoff_mm = 320\ntilt_deg = 30\n"
+        "target_mm = [0, 0, 10]\n[motion]\nspeed_mm_s = 20\nframe_rate_hz = 100\n"
+        "[noise]\nmodel = \"physics\"\nwavelength_nm = 660\nline_width_mm = 0.1\n" + stripe);
+  };
+  const sim::Scene a = scene_with("[stripe]\nfull_well_e = 20000\nread_noise_e = 3\n");
+  REQUIRE(a.noise.physics.cameras.size() == 1);
+  const sim::PhysicsNoiseSpec::PerCamera& pc = a.noise.physics.cameras[0];
+  CHECK(pc.snr == doctest::Approx(99.955030352236).epsilon(1e-12).scale(0));
+  CHECK(pc.shot_fraction == doctest::Approx(0.99910080927166).epsilon(1e-12).scale(0));
+  const calc::PeakNoise lib = calc::peak_noise_from_light_budget({20000, 3, 0.5});
+  CHECK(pc.snr == lib.snr);
+  CHECK(pc.shot_fraction == lib.shot_fraction);
+  // the rendered stripe's sensor is the same one
+  const sim::StripeSpec st = sim::stripe_spec(a, catalog::Catalog::builtin());
+  CHECK(st.cameras[0].full_well_e == 20000);
+  CHECK(st.cameras[0].read_noise_e == 3);
+  // read noise 0 (a valid value): pure shot noise, snr sqrt(S) = 100, shot fraction 1
+  const sim::Scene shot = scene_with("[stripe]\nfull_well_e = 20000\nread_noise_e = 0\n");
+  CHECK(shot.noise.physics.cameras[0].snr == doctest::Approx(100).epsilon(1e-14).scale(0));
+  CHECK(shot.noise.physics.cameras[0].shot_fraction == 1);
+  // the full well alone: the read noise next from the catalogue, else the default 10 e-
+  const sim::Scene well = scene_with("[stripe]\nfull_well_e = 20000\n");
+  CHECK(well.noise.physics.cameras[0].snr == doctest::Approx(10000 / std::sqrt(10100.0)).epsilon(1e-12).scale(0));
+  // [stripe] peak_electrons sets the line's peak signal instead of the well fill: 3000 e-, 3 e-:
+  // 3000 / sqrt(3009) = 54.690282
+  const sim::Scene peak = scene_with("[stripe]\nfull_well_e = 20000\nread_noise_e = 3\npeak_electrons = 3000\n");
+  CHECK(peak.noise.physics.cameras[0].snr == doctest::Approx(54.690281762293).epsilon(1e-12).scale(0));
+  CHECK(peak.noise.physics.cameras[0].shot_fraction == doctest::Approx(3000.0 / 3009).epsilon(1e-12).scale(0));
+  // [noise] snr still overrides all of it, as white noise
+  const sim::Scene given = scene_with("snr = 40\n[stripe]\nfull_well_e = 20000\nread_noise_e = 3\n");
+  CHECK(given.noise.physics.cameras[0].snr == 40);
+  CHECK(given.noise.physics.cameras[0].shot_fraction == 0);
+  // a peak above the full well (a saturated line) is not modelled: refused, naming the key
+  try {
+    scene_with("[stripe]\nfull_well_e = 20000\npeak_electrons = 30000\n");
+    FAIL("accepted");
+  } catch (const sim::InputError& e) {
+    CHECK_MESSAGE(std::string(e.what()).find("[stripe] peak_electrons") != std::string::npos, e.what());
+    CHECK_MESSAGE(std::string(e.what()).find("full well") != std::string::npos, e.what());
+  }
+  // and the scene written reads back with the same model
+  const sim::Scene back = test::scene_from(sim::scene_to_toml(a));
+  CHECK(back.noise.physics.cameras[0].snr == pc.snr);
+}
+
 namespace {
 
 // Simulator::stripe_sigma against the plain per-point oracle (stripe_sigma_reference.hpp), every
