@@ -330,7 +330,8 @@ TEST_CASE("lts-design: a note names the noise when no ranked design measures to 
 
 TEST_CASE("lts-design: the note names speckle as the next limit when the best line width would leave it above pz") {
   // The blade's Ranger3-60 with the LM75HC at 1000 mm, 13.79 deg, N 7.5 and the 405 nm StingRay:
-  // its 1.56 px line binds (peak sigma_z 0.0559 mm), a wider line would leave 0.0059 mm, but the
+  // its 1.60 px line (the 0.92 px diffraction blur at the working F-number 7.5 x 1000 / 925 = 8.11
+  // included) binds (peak sigma_z 0.0550 mm), a wider line would leave 0.0059 mm, but the
   // speckle, lambda / (2 pi sin u sin beta) with sin u = (f / N) / (2 d) = 0.005, is
   // 405e-6 / (2 pi 0.005 sin 13.79 deg) = 0.0541 mm at the table's rounded N and tilt (0.0539 mm
   // at the design's own): still above pz 0.02, so the note says speckle would then bind.
@@ -345,7 +346,7 @@ TEST_CASE("lts-design: the note names speckle as the next limit when the best li
   ss << in.rdbuf();
   const std::string text = ss.str();
   CAPTURE(text);
-  CHECK(text.find("#1's peak sigma_z is 0.0559 mm") != std::string::npos);
+  CHECK(text.find("#1's peak sigma_z is 0.0550 mm") != std::string::npos);
   CHECK(text.find("; speckle (0.0539 mm) would then bind") != std::string::npos);
   fs::remove(out);
 }
