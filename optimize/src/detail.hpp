@@ -123,6 +123,17 @@ Design design_at(const Pair& pair, const Sizing& sizing, const std::array<double
 // The camera's highest frame rate at a continuous row count (linear in frame time between
 // integers; equals Camera::max_frame_rate_hz at integers).
 double max_frame_rate_hz(const catalog::Camera& camera, double rows);
+// The frame rate that minimises the cycle time at x's standoff and rows (x[3] unused): the least
+// of the camera's rate at the rows, the blur limit of the sizing's exposure carried to the standoff
+// (frame_rate_cap_hz), the axis' speed / py and the cycle's optimum sqrt(L a / 2) / py. NLopt's
+// frame rate at each point, and a warm start's.
+double best_frame_rate(const Pair& pair, const Sizing& sizing, const std::array<double, 4>& x,
+                       const catalog::Axis* axis, const PartInfo& part, const DesignRequest& request);
+// A design at its final integers, the closed form's frame rate (size_pair's rule): rows within the
+// sensor, centred; the frame rate no more than the camera's at those rows and the blur limit of its
+// exposure (frame_rate_cap_hz); the speed py x frame rate within the axis (the frame rate lowered
+// to match). An infinite frame rate is set to that limit.
+Design finalize_design(Design design, const Pair& pair, const catalog::Axis* axis, const DesignRequest& request);
 // The closed-form speed objective at x: cycle time of the pass (s).
 double cycle_time_at(const Pair& pair, const Sizing& sizing, const std::array<double, 4>& x,
                      const PartInfo& part, const DesignRequest& request);
@@ -131,8 +142,11 @@ double cycle_time_at(const Pair& pair, const Sizing& sizing, const std::array<do
 // two repair steps. The result's feasible flag is set from the verified simulation. When the
 // search finds no design within 2% of every constraint, the full-fidelity run is skipped (the
 // candidate is infeasible, its violation says "(search)").
+// warm: a design of the same pair tuned with another laser (retune_for_laser): the search starts
+// at its standoff and tilt with the second round only (its smaller simplex), its rows and side
+// kept; without refinement its geometry at this sizing's best frame rate is what is verified.
 Candidate refine_pair(const Pair& pair, const Sizing& sizing, const catalog::Axis* axis,
-                      const Evaluator& evaluator);
+                      const Evaluator& evaluator, const Design* warm = nullptr);
 
 // The speed-accuracy front: marks on_front the points no other beats in both ps_z and cycle time.
 void mark_pareto_front(std::vector<ParetoPoint>& points);
@@ -167,6 +181,9 @@ struct RankFigures {
   std::optional<double> price_eur;
 };
 bool ranks_before(const RankFigures& a, const RankFigures& b, const DesignRequest& request);
+// The builder's order of one pair's lasers (choose_laser, rechoose_laser, retune_for_laser): the
+// ranking's (ranks_before), ties to the least sigma_z.
+bool laser_before(const RankFigures& a, const RankFigures& b, const DesignRequest& request);
 
 // A pair sized with one laser and its best axis (the objective's order over the axes), with that
 // design's stripe figures at the sized working point (stripe_figures with the estimate's ps_z).
@@ -195,19 +212,33 @@ struct Sized {
 // moves the standoff, tilt and so the aperture, which can reverse the closed form's choice. Each
 // other candidate laser whose Bayer channel gives the same line pitch (so the verified ps_z and the
 // tilt sized for it hold) is put on the design: its own sizing's height, line width and exposure
-// (design_at at the design's standoff, tilt and rows; the frame rate lowered where its exposure's
-// blur limit is below it), its stripe figures at the verified ps_z, the closed-form cycle time
+// (design_at at the design's standoff, tilt and rows; the frame rate the best this laser allows
+// there: best_frame_rate for a refined design, as NLopt takes it, else finalize_design's, the closed
+// form's), its stripe figures at the verified ps_z, the closed-form cycle time
 // L/v + 2v/a and its price; the laser returned is the one the builder's order (as choose_laser's)
-// puts before the design's own, the best of them; empty when none does. Not yet verified: the
-// caller simulates the returned design and keeps it only if it meets every constraint.
+// puts before the design's own, the best of them; empty when none does. The returned design is
+// the old geometry with the new laser, a trigger and not a result: the caller tunes the pair again
+// with the laser's own sizing (retune_for_laser) and keeps that only if it is feasible and still
+// comes before the design it would replace.
 struct Rechoice {
   const catalog::Laser* laser = nullptr;
-  Pair pair;
-  Design design;
+  Pair pair;      // with_laser(pair, laser)
+  Design design;  // the refined design's standoff, tilt and rows with this laser (not tuned for it)
+  Sizing sizing;  // the pair's closed-form sizing with this laser (size_pair): the re-tune's start
 };
 std::optional<Rechoice> rechoose_laser(const Candidate& c, const catalog::Laser* current, const catalog::Axis* axis,
                                        const std::vector<const catalog::Laser*>& lasers, const PartInfo& part,
-                                       const DesignRequest& request);
+                                       const DesignRequest& request, bool refined = true);
+
+// The pair tuned again for a re-chosen laser (DESIGN.md "Choosing the laser"): refine_pair with
+// that laser's own sizing (r.sizing: its height, line width, exposure), warm-started at the design
+// tuned for the old laser (its standoff, tilt, rows and side): with the evaluator's request's refine,
+// NLopt's restart round from there, else that geometry at the new laser's best frame rate; then the
+// full-fidelity verification and its repairs. The result carries its stripe figures (at its
+// verified ps_z) and its price with this laser; feasible or not, the caller decides whether it
+// replaces the tuned design.
+Candidate retune_for_laser(const Rechoice& r, const Design& tuned, const catalog::Axis* axis,
+                           const Evaluator& evaluator);
 
 std::optional<Sized> choose_laser(const Pair& pair, const std::vector<const catalog::Laser*>& lasers,
                                   const std::vector<const catalog::Axis*>& axes, const PartInfo& part,

@@ -41,8 +41,6 @@ bool ranks_before(const RankFigures& a, const RankFigures& b, const DesignReques
   return objective_before(q.objective, a.cycle_time_s, a.price_eur, b.cycle_time_s, b.price_eur);
 }
 
-namespace {
-
 // The builder's order of one pair's lasers: the ranking's, ties (equal objective within pz) to the
 // least sigma_z. The ranking's order and not the objective first everywhere: above pz the ranking
 // orders by sigma_z, so a laser chosen there by the objective could only rank its pair lower than
@@ -52,6 +50,9 @@ bool laser_before(const RankFigures& fa, const RankFigures& fb, const DesignRequ
   if (ranks_before(fb, fa, q)) return false;
   return fa.sigma_z_mm < fb.sigma_z_mm;
 }
+
+namespace {
+
 bool laser_before(const Sized& a, const Sized& b, const DesignRequest& q) {
   return laser_before(a.figures(), b.figures(), q);
 }
@@ -110,7 +111,7 @@ std::optional<Sized> choose_laser(const Pair& pair, const std::vector<const cata
 
 std::optional<Rechoice> rechoose_laser(const Candidate& c, const catalog::Laser* current, const catalog::Axis* axis,
                                        const std::vector<const catalog::Laser*>& lasers, const PartInfo& part,
-                                       const DesignRequest& q) {
+                                       const DesignRequest& q, bool refined) {
   if (!c.verified || lasers.size() < 2) return std::nullopt;
   const double ps_z = c.verified->ps_z_mm;
   // The design's own laser, its figures in the same closed form as the others'.
@@ -125,13 +126,13 @@ std::optional<Rechoice> rechoose_laser(const Candidate& c, const catalog::Laser*
     if (!s.design) continue;
     std::array<double, 4> x{c.design.standoff_mm, c.design.tilt_deg, static_cast<double>(c.design.roi_rows),
                             c.design.frame_rate_hz};
+    // This laser's exposure sets its own blur limit (motion blur <= py / 2): the frame rate is the
+    // best this laser allows at the design's rows, lower or higher than the old laser's, by the rule
+    // the design was tuned with (NLopt's best_frame_rate, or the closed form's), as the re-tune
+    // starts from it (retune_for_laser).
+    x[3] = refined ? best_frame_rate(p, s, x, axis, part, q) : std::numeric_limits<double>::infinity();
     Design d = design_at(p, s, x, q);
-    // This laser's exposure may hold the frame rate lower (motion blur <= py / 2).
-    const double cap = frame_rate_cap_hz(max_frame_rate_hz(*p.camera, d.roi_rows), d.exposure_us);
-    if (cap < x[3]) {
-      x[3] = cap;
-      d = design_at(p, s, x, q);
-    }
+    if (!refined) d = finalize_design(d, p, axis, q);
     d.side = c.design.side;
     d.roi_first = c.design.roi_first;
     const double w_mm = d.line_width_mm;
@@ -141,10 +142,22 @@ std::optional<Rechoice> rechoose_laser(const Candidate& c, const catalog::Laser*
                         price_of(p, d.cameras, laser, axis)};
     if (laser_before(f, best, q)) {
       best = f;
-      out = Rechoice{laser, p, d};
+      out = Rechoice{laser, p, d, s};
     }
   }
   return out;
+}
+
+Candidate retune_for_laser(const Rechoice& r, const Design& tuned, const catalog::Axis* axis,
+                           const Evaluator& evaluator) {
+  Sizing s = r.sizing;
+  s.design->side = tuned.side;  // the side the screen chose (the laser hangs in the plane between the sides)
+  Candidate c = refine_pair(r.pair, s, axis, evaluator, &tuned);
+  const DesignRequest& q = *evaluator.request;
+  c.price_eur = price_of(c.pair, c.design.cameras, r.laser, axis);
+  c.stripe = stripe_figures(c.pair, c.design, r.laser, c.verified ? c.verified->ps_z_mm : c.estimate.ps_z_mm, q,
+                            *evaluator.part);
+  return c;
 }
 
 }  // namespace lts::optimize

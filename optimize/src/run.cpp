@@ -36,6 +36,8 @@ double seconds_since(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
 }
 
+double cycle(const Candidate& c) { return c.verified ? c.verified->cycle_time_s : c.estimate.cycle_time_s; }
+
 // What the stages share.
 struct Job {
   Job(const DesignRequest& request, const Devices& d, const Enumeration& e, const sim::Simulator& s, DesignReport& r,
@@ -80,21 +82,28 @@ struct Job {
     // The stripe's noise beside ps_z; --sigma-z drops a design whose binding sigma exceeds it.
     c.stripe = stripe_figures(c.pair, c.design, laser, c.verified ? c.verified->ps_z_mm : c.estimate.ps_z_mm, q,
                               part());
-    // The laser chosen again at the refined design; the other laser's design is simulated at full
-    // fidelity and kept only if it meets every constraint (DESIGN.md "Choosing the laser").
+    // The laser chosen again at the refined design; with another laser the pair is tuned again for
+    // it (retune_for_laser: its own sizing, NLopt warm-started at this design, the verification),
+    // and that design replaces this one only if it is feasible and still comes first in the
+    // builder's order (DESIGN.md "Choosing the laser").
     if (c.feasible) {
-      if (const std::optional<Rechoice> r = rechoose_laser(c, laser, sz.axis, devices.lasers, part(), q)) {
-        const auto t = std::chrono::steady_clock::now();
-        Performance p = evaluator(q).evaluate(r->design, r->pair, q.verify, &c.simulations);
-        c.verify_seconds += seconds_since(t);
-        if (check_constraints(p, r->design, r->pair, sz.axis, q).empty()) {
-          laser = r->laser;
-          c.pair = r->pair;
-          c.design = r->design;
-          c.verified = p;
-          c.price_eur = price_of(c.pair, c.design.cameras, laser, sz.axis);
-          c.stripe = stripe_figures(c.pair, c.design, laser, c.verified->ps_z_mm, q, part());
-        }
+      const bool tuned = q.refine && refined;  // by NLopt, else the closed form verified
+      if (const std::optional<Rechoice> r = rechoose_laser(c, laser, sz.axis, devices.lasers, part(), q, tuned)) {
+        DesignRequest qi = q;
+        qi.refine = tuned;
+        qi.progress = nullptr;
+        Candidate t = retune_for_laser(*r, c.design, sz.axis, evaluator(qi));
+        const auto figures = [](const Candidate& x) {
+          return RankFigures{x.stripe.sigma_z_mm, cycle(x), x.price_eur};
+        };
+        const bool take = t.feasible && laser_before(figures(t), figures(c), q);
+        Candidate& kept = take ? t : c;
+        const Candidate& other = take ? c : t;
+        kept.simulations += other.simulations;
+        kept.search_seconds += other.search_seconds;
+        kept.verify_seconds += other.verify_seconds;
+        kept.nlopt_evals += other.nlopt_evals;
+        if (take) c = std::move(t);
       }
     }
     if (c.feasible && q.sigma_z_mm && !sim::within_max(c.stripe.sigma_z_mm, *q.sigma_z_mm)) {
@@ -225,8 +234,6 @@ void fill(Job& job) {
     job.account(refine_pair(sz.pair, sz.sizing, sz.axis, job.evaluator(qi)), sz, false);
   }
 }
-
-double cycle(const Candidate& c) { return c.verified ? c.verified->cycle_time_s : c.estimate.cycle_time_s; }
 
 // rank: the feasible in objective order, those whose stripe noise stays within pz before those
 // whose noise exceeds it, at most per_camera per camera model and --top rows; the infeasible

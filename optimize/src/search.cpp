@@ -298,8 +298,6 @@ double envelope_excess_mm(const Design& design, const PartInfo& part, const Desi
   return worst;
 }
 
-namespace {
-
 // The frame rate that minimises the cycle time for a geometry: cycle = L/v + 2v/a with
 // v = py * f falls with f up to v* = sqrt(L a / 2), so f is the smallest of the camera's limit at
 // the rows, the axis's speed limit / py and v* / py. Every other frame rate is slower, so the
@@ -313,6 +311,8 @@ double best_frame_rate(const Pair& pair, const Sizing& sizing, const std::array<
   if (a > 0) f = std::min(f, std::sqrt(part.length_y_mm * a / 2) / py);
   return f;
 }
+
+namespace {
 
 // Rows added to what a cheap scan's target points need: the full fidelity samples the line and
 // the motion more finely and can see a target point a little further out on the sensor.
@@ -471,9 +471,9 @@ double constraint_thunk(unsigned, const double* u, double*, void* data) {
   return cd->pb->g[cd->index];
 }
 
-// The design at its final integers: rows rounded up, frame rate within the camera at those rows,
-// speed within the axis.
-Design finalize(Design d, const Pair& pair, const catalog::Axis* axis, const DesignRequest& q) {
+}  // namespace
+
+Design finalize_design(Design d, const Pair& pair, const catalog::Axis* axis, const DesignRequest& q) {
   d.roi_rows = std::clamp(d.roi_rows, 1, pair.camera->vres);
   d.roi_first = (pair.camera->vres - d.roi_rows) / 2;
   const double py = q.py_mm.value_or(ps_x_at(pair, d.standoff_mm));
@@ -485,6 +485,8 @@ Design finalize(Design d, const Pair& pair, const catalog::Axis* axis, const Des
   }
   return d;
 }
+
+namespace {
 
 // The NLopt optimizer of q.algorithm over the unit box [0, 1]^n.
 nlopt::opt make_optimizer(const DesignRequest& q, unsigned n) {
@@ -506,12 +508,22 @@ nlopt::opt make_optimizer(const DesignRequest& q, unsigned n) {
 }  // namespace
 
 Candidate refine_pair(const Pair& pair, const Sizing& sizing, const catalog::Axis* axis,
-                      const Evaluator& evaluator) {
+                      const Evaluator& evaluator, const Design* warm) {
   const DesignRequest& q = *evaluator.request;
   Candidate c;
   c.pair = pair;
   c.estimate = sizing.estimate;
   Design start = *sizing.design;
+  std::array<double, 4> x_warm{};
+  if (warm) {
+    // The warm start's geometry with this sizing's laser: its height, line width and exposure
+    // (design_at); its frame rate NLopt's at each point (best_frame_rate), or without refinement
+    // the closed form's (finalize_design: the camera's at the rows, the blur limit, the axis).
+    x_warm = {warm->standoff_mm, warm->tilt_deg, static_cast<double>(warm->roi_rows),
+              std::numeric_limits<double>::infinity()};
+    start = design_at(pair, sizing, x_warm, q);
+    start.side = warm->side;
+  }
   if (q.refine) {
     Problem pb;
     pb.pair = &pair;
@@ -533,7 +545,7 @@ Candidate refine_pair(const Pair& pair, const Sizing& sizing, const catalog::Axi
     // COBYLA's trust region only shrinks: a first step of a quarter of the standoff range lets it
     // cross the range in a few steps (the cycle often falls monotonically with the standoff).
     opt.set_initial_step(std::vector<double>{0.25, 0.05});
-    const std::array<double, 2> u0 = pb.u_of(pb.box.x0);
+    const std::array<double, 2> u0 = pb.u_of(warm ? x_warm : pb.box.x0);
     std::vector<double> u(u0.begin(), u0.end());
     double fmin = 0;
     try {
@@ -547,10 +559,15 @@ Candidate refine_pair(const Pair& pair, const Sizing& sizing, const catalog::Axi
           return nlopt::FORCED_STOP;
         }
       };
-      opt.set_maxeval(std::max(4, q.max_evals / 2));
-      nlopt::result res = round();
-      if ((pb.best_x || std::isfinite(pb.near_v)) && pb.evals < q.max_evals) {
-        const std::array<double, 2> ub = pb.u_of(pb.best_x ? *pb.best_x : pb.near_x);
+      // A warm start (a design tuned for another laser) is already the first round's result: only
+      // the second round, from there.
+      nlopt::result res = nlopt::FAILURE;
+      if (!warm) {
+        opt.set_maxeval(std::max(4, q.max_evals / 2));
+        res = round();
+      }
+      if (warm || ((pb.best_x || std::isfinite(pb.near_v)) && pb.evals < q.max_evals)) {
+        const std::array<double, 2> ub = warm ? u0 : pb.u_of(pb.best_x ? *pb.best_x : pb.near_x);
         u.assign(ub.begin(), ub.end());
         pb.since_improve = 0;
         pb.have_last = false;
@@ -584,7 +601,7 @@ Candidate refine_pair(const Pair& pair, const Sizing& sizing, const catalog::Axi
       c.searched = pb.near_p;
       if (pb.near_v > 0.02) {
         // Clearly infeasible at the search fidelity: no full-fidelity run.
-        c.design = finalize(start, pair, axis, q);
+        c.design = finalize_design(start, pair, axis, q);
         c.violation = check_constraints(pb.near_p, c.design, pair, axis, q) + " (search)";
         c.feasible = false;
         return c;
@@ -592,7 +609,7 @@ Candidate refine_pair(const Pair& pair, const Sizing& sizing, const catalog::Axi
     }
   }
   // Verify at full fidelity; repair what the cheap fidelity missed (twice at most).
-  Design d = finalize(start, pair, axis, q);
+  Design d = finalize_design(start, pair, axis, q);
   for (int attempt = 0; attempt < 3; ++attempt) {
     Performance p = evaluator.evaluate(d, pair, q.verify, &c.simulations);
     c.verify_seconds += p.seconds;
@@ -618,7 +635,7 @@ Candidate refine_pair(const Pair& pair, const Sizing& sizing, const catalog::Axi
     } else {
       break;
     }
-    d = finalize(d, pair, axis, q);
+    d = finalize_design(d, pair, axis, q);
   }
   c.feasible = c.violation.empty();
   return c;

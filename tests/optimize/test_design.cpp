@@ -803,3 +803,98 @@ TEST_CASE("run_design: the laser is chosen again at the refined design, by hand 
   CHECK(c.feasible);
   CHECK(c.design.laser_wavelength_nm == quietest->wavelength_nm);
 }
+
+// The pair tuned again after a re-choice (DESIGN.md "Choosing the laser", "Tuned again"). A
+// catalogue of two lasers: the 405 nm StingRay at 2 mW (a dim line; its 45 deg fan, 0.1 mm width and
+// 200 mm focus as the catalogue's 40 mW one) and the Z-Laser ZM18 (660 nm, 50 mW). The Photonfocus
+// 3D03 with the LM16HC is sized with the dim 405 nm line (the quieter at the sized geometry);
+// NLopt, tuning for its 301 us exposure, takes the standoff out to ~388 mm, where the blur limit
+// (0.5 py / exposure, ~1660 Hz) binds; there the ZM18 is the quieter and is chosen again. Its own
+// exposure (~18.5 us) frees the frame rate up to the camera's readout at the design's rows: a
+// design kept at the dim laser's frame rate (only capped for the new laser, not tuned for it) scans
+// at less than half the speed it could. Checked by hand at the reported design: the laser's
+// height, its light budget's exposure at the reported standoff (calc::light_budget, the camera
+// equation), the best frame rate (readout at the rows, blur limit, axis, L a / 2) and the cycle
+// time L / v + 2 v / a.
+TEST_CASE("run_design: a re-chosen laser's design is tuned again for it, its frame rate and cycle by hand") {
+  const fs::path dir = fs::temp_directory_path() / ("lts_retune_catalog." + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  for (const char* f : {"cameras.toml", "lenses.toml", "axes.toml"})
+    fs::copy_file(fs::path(LTS_SOURCE_DIR) / "catalog/data" / f, dir / f, fs::copy_options::overwrite_existing);
+  {
+    std::ofstream out(dir / "lasers.toml");
+    out << "[[laser]]\nid = \"test-405-dim\"\nvendor = \"Test\"\nmodel = \"StingRay 405 nm at 2 mW\"\n"
+           "wavelength_nm = 405\nfan_deg = 45\npower_mw = 2\nlaser_class = \"3B\"\nline_width_mm = 0.1\n"
+           "working_distance_mm = 200\nsource = \"test\"\nunverified = true\n\n"
+           "[[laser]]\nid = \"zlaser-zm18-660-50-45\"\nvendor = \"Z-Laser\"\nmodel = \"ZM18 660 nm 50 mW\"\n"
+           "wavelength_nm = 660\nfan_deg = 45\npower_mw = 50\nlaser_class = \"3B\"\nline_width_mm = 0.2\n"
+           "working_distance_mm = 250\nsource = \"test\"\nunverified = true\n";
+  }
+  const catalog::Catalog dev = catalog::Catalog::load_dir(dir);
+  fs::remove_all(dir);
+  optimize::DesignRequest q;
+  q.pz_mm = 0.02;
+  q.py_mm = 0.1;  // the main job's
+  q.camera_ids = {"photonfocus-mv1-d2048x1088-3d03-g2"};
+  q.lens_ids = {"kowa-lm16hc"};
+  q.top = 1;
+  const optimize::DesignReport r = optimize::run_design(blade(), dev, q);
+  REQUIRE(r.ranked.size() == 1);
+  const optimize::Candidate& c = r.ranked[0];
+  REQUIRE(c.feasible);
+  REQUIRE(c.verified);
+  // The re-choice happened: sized with the dim laser, ranked with the ZM18.
+  const optimize::Devices devices = optimize::resolve_devices(dev, q);
+  const optimize::Pair pair{&dev.camera(q.camera_ids[0]), &dev.lens(q.lens_ids[0])};
+  const std::optional<optimize::Sized> sized = optimize::choose_laser(pair, devices.lasers, devices.axes, r.part, q);
+  REQUIRE(sized);
+  REQUIRE(sized->laser->id == "test-405-dim");
+  REQUIRE(c.design.laser_id == "zlaser-zm18-660-50-45");
+  const catalog::Laser& laser = dev.laser(c.design.laser_id);
+  const catalog::Camera& cam = *pair.camera;
+  const double d = c.design.standoff_mm, f = pair.lens->f_mm;
+  // A laser hung as size_pair hangs it (the fan covering 1.1 x the width, its focus distance, or
+  // 50 mm above the part's top), and its light budget at the reported standoff at the aperture the
+  // pair is sized with (the sizing fixes it: choose_aperture at the sized design).
+  const double wz = r.part.working_point_mm.z();
+  auto height = [&](const catalog::Laser& l) {
+    return std::max({0.55 * r.part.width_x_mm / std::tan(0.5 * l.fan_deg * M_PI / 180) + (wz - r.part.target_z_min_mm),
+                     l.working_distance_mm, r.part.table_bounds.max().z() - wz + 50});
+  };
+  auto exposure = [&](const catalog::Laser& l) {
+    const optimize::Sizing s = optimize::size_pair(optimize::with_laser(pair, &l), &l, sized->axis, r.part, q);
+    REQUIRE(s.design);
+    calc::LightBudgetInput in;
+    in.laser_power_mw = l.power_mw;
+    in.fan_deg = l.fan_deg;
+    in.laser_distance_mm = height(l);
+    in.line_width_mm = l.line_width_mm;  // at or beyond its focus: the focused width
+    in.wavelength_nm = l.wavelength_nm;
+    in.f_number = optimize::choose_aperture(*s.design, pair, r.part).f_number;
+    in.magnification = f / (d - f);
+    in.pixel_um = cam.pixel_um;
+    in.quantum_efficiency = cam.quantum_efficiency_at(l.wavelength_nm).value_or(calc::kDefaultQuantumEfficiency);
+    in.full_well_e = cam.full_well_e.value_or(calc::kDefaultFullWellE);
+    return calc::light_budget(in).exposure_us;
+  };
+  CHECK(c.design.laser_height_mm == doctest::Approx(height(laser)).epsilon(1e-12).scale(0));
+  const double exposure_us = exposure(laser);
+  CHECK(c.design.exposure_us == doctest::Approx(exposure_us).epsilon(1e-9).scale(0));
+  // The best frame rate at the design's rows: the camera's readout, the blur limit
+  // speed x exposure <= py / 2 (fps <= 0.5 / exposure), the axis' speed / py, sqrt(L a / 2) / py.
+  const catalog::Axis& axis = dev.axis(c.design.axis_id);
+  const double py = *q.py_mm;
+  const double fps = std::min({cam.max_frame_rate_hz(c.design.roi_rows), 0.5e6 / exposure_us, axis.max_speed / py,
+                               std::sqrt(r.part.length_y_mm * axis.max_accel / 2) / py});
+  MESSAGE("standoff " << d << " mm, tilt " << c.design.tilt_deg << " deg, rows " << c.design.roi_rows << ", exposure "
+                      << exposure_us << " us, fps " << c.design.frame_rate_hz << " (by hand " << fps << ")");
+  CHECK(c.design.frame_rate_hz == doctest::Approx(fps).epsilon(1e-9).scale(0));
+  // The dim laser's blur limit at this standoff, which a design not tuned for the ZM18 would keep:
+  // less than half of it.
+  CHECK(fps > 2 * 0.5e6 / exposure(*sized->laser));
+  CHECK(c.design.speed_mm_s == doctest::Approx(py * fps).epsilon(1e-9).scale(0));
+  const double v = py * fps;
+  CHECK(c.verified->cycle_time_s == doctest::Approx(r.part.length_y_mm / v + 2 * v / axis.max_accel).epsilon(1e-6).scale(0));
+  CHECK(sim::within_max(c.verified->ps_z_mm, q.pz_mm));
+  CHECK(sim::within_min(c.verified->coverage, q.coverage_min));
+}
