@@ -7,7 +7,9 @@
 //   size       choose_laser per pair: size_pair per laser and axis, the pair's laser and its best
 //              axis kept (laser.cpp); estimate order, per-camera first
 //   screen     one cheap simulation per promising pair, both sides of the laser (choose_side)
-//   refine     NLopt on the pairs the screen passed, each verified at full fidelity (refine_pair)
+//   refine     NLopt on the pairs the screen passed, each verified at full fidelity (refine_pair);
+//              a laser chosen again at a verified design: the pair tuned again for it
+//              (rechoose_laser, retune_for_laser; in Job::account, also for fill's designs)
 //   fill       closed-form designs verified until --top are feasible
 //   rank       objective order, per-camera and --top limits
 //   front      the speed-accuracy front (estimates at a ladder of pz, and the verified designs)

@@ -804,19 +804,12 @@ TEST_CASE("run_design: the laser is chosen again at the refined design, by hand 
   CHECK(c.design.laser_wavelength_nm == quietest->wavelength_nm);
 }
 
-// The pair tuned again after a re-choice (DESIGN.md "Choosing the laser", "Tuned again"). A
-// catalogue of two lasers: the 405 nm StingRay at 2 mW (a dim line; its 45 deg fan, 0.1 mm width and
-// 200 mm focus as the catalogue's 40 mW one) and the Z-Laser ZM18 (660 nm, 50 mW). The Photonfocus
-// 3D03 with the LM16HC is sized with the dim 405 nm line (the quieter at the sized geometry);
-// NLopt, tuning for its 301 us exposure, takes the standoff out to ~388 mm, where the blur limit
-// (0.5 py / exposure, ~1660 Hz) binds; there the ZM18 is the quieter and is chosen again. Its own
-// exposure (~18.5 us) frees the frame rate up to the camera's readout at the design's rows: a
-// design kept at the dim laser's frame rate (only capped for the new laser, not tuned for it) scans
-// at less than half the speed it could. Checked by hand at the reported design: the laser's
-// height, its light budget's exposure at the reported standoff (calc::light_budget, the camera
-// equation), the best frame rate (readout at the rows, blur limit, axis, L a / 2) and the cycle
-// time L / v + 2 v / a.
-TEST_CASE("run_design: a re-chosen laser's design is tuned again for it, its frame rate and cycle by hand") {
+namespace {
+
+// The built-in cameras, lenses and axes with two lasers: the 405 nm StingRay at 2 mW (its 45 deg
+// fan, 0.1 mm width and 200 mm focus as the catalogue's 40 mW one) and the Z-Laser ZM18 (660 nm,
+// 50 mW, 0.2 mm, 250 mm).
+catalog::Catalog dim_and_zm18_catalog() {
   const fs::path dir = fs::temp_directory_path() / ("lts_retune_catalog." + std::to_string(::getpid()));
   fs::create_directories(dir);
   for (const char* f : {"cameras.toml", "lenses.toml", "axes.toml"})
@@ -830,8 +823,27 @@ TEST_CASE("run_design: a re-chosen laser's design is tuned again for it, its fra
            "wavelength_nm = 660\nfan_deg = 45\npower_mw = 50\nlaser_class = \"3B\"\nline_width_mm = 0.2\n"
            "working_distance_mm = 250\nsource = \"test\"\nunverified = true\n";
   }
-  const catalog::Catalog dev = catalog::Catalog::load_dir(dir);
+  catalog::Catalog dev = catalog::Catalog::load_dir(dir);
   fs::remove_all(dir);
+  return dev;
+}
+
+}  // namespace
+
+// The pair tuned again after a re-choice (DESIGN.md "Choosing the laser", "Tuned again"). A
+// catalogue of two lasers: the 405 nm StingRay at 2 mW (a dim line; its 45 deg fan, 0.1 mm width and
+// 200 mm focus as the catalogue's 40 mW one) and the Z-Laser ZM18 (660 nm, 50 mW). The Photonfocus
+// 3D03 with the LM16HC is sized with the dim 405 nm line (the quieter at the sized geometry);
+// NLopt, tuning for its 301 us exposure, takes the standoff out to ~388 mm, where the blur limit
+// (0.5 py / exposure, ~1660 Hz) binds; there the ZM18 is the quieter and is chosen again. Its own
+// exposure (~18.5 us) frees the frame rate up to the camera's readout at the design's rows: a
+// design kept at the dim laser's frame rate (only capped for the new laser, not tuned for it) scans
+// at less than half the speed it could. Checked by hand at the reported design: the laser's
+// height, its light budget's exposure at the reported standoff (calc::light_budget, the camera
+// equation), the best frame rate (readout at the rows, blur limit, axis, L a / 2) and the cycle
+// time L / v + 2 v / a.
+TEST_CASE("run_design: a re-chosen laser's design is tuned again for it, its frame rate and cycle by hand") {
+  const catalog::Catalog dev = dim_and_zm18_catalog();
   optimize::DesignRequest q;
   q.pz_mm = 0.02;
   q.py_mm = 0.1;  // the main job's
@@ -897,4 +909,81 @@ TEST_CASE("run_design: a re-chosen laser's design is tuned again for it, its fra
   CHECK(c.verified->cycle_time_s == doctest::Approx(r.part.length_y_mm / v + 2 * v / axis.max_accel).epsilon(1e-6).scale(0));
   CHECK(sim::within_max(c.verified->ps_z_mm, q.pz_mm));
   CHECK(sim::within_min(c.verified->coverage, q.coverage_min));
+}
+
+// The re-tune of a design verified without refinement (fill's, or --no-refine): its geometry kept,
+// the frame rate the closed form's for the new laser (size_pair's rule, finalize_design: the
+// camera's rate at the rows and the blur limit of the laser's exposure, the speed within the axis;
+// no acceleration optimum), then verified. The blade's 3D03 + LM16HC sized with the dim 405 nm line
+// at 388 mm (its blur limit), rechosen to the ZM18: its frame rate by hand, higher than the dim
+// line's, and the design verified with the ZM18.
+TEST_CASE("retune_for_laser: a closed-form design with the re-chosen laser at that laser's frame rate, by hand") {
+  const catalog::Catalog dev = dim_and_zm18_catalog();
+  optimize::DesignRequest q;
+  q.pz_mm = 0.02;
+  q.py_mm = 0.1;
+  q.refine = false;
+  q.camera_ids = {"photonfocus-mv1-d2048x1088-3d03-g2"};
+  q.lens_ids = {"kowa-lm16hc"};
+  const PlacedPart placed(blade(), q, 0);
+  const optimize::Devices devices = optimize::resolve_devices(dev, q);
+  const optimize::Pair pair{&dev.camera(q.camera_ids[0]), &dev.lens(q.lens_ids[0])};
+  const std::optional<optimize::Sized> sized = optimize::choose_laser(pair, devices.lasers, devices.axes, placed.part, q);
+  REQUIRE(sized);
+  REQUIRE(sized->laser->id == "test-405-dim");
+  const optimize::Evaluator ev{&placed.simulator, &placed.part, &q};
+  // The closed-form design as repairs might leave it, moved to where the ZM18 is the quieter (the
+  // refined design's geometry of the test above: 388 mm, the least tilt); at the sized geometry
+  // the closed form's order holds and nothing is chosen again.
+  optimize::Design moved = *sized->sizing.design;
+  moved.standoff_mm = 388.0;
+  moved.tilt_deg = q.tilt_min_deg;
+  moved.side = +1;  // the screen's side for this pair (the root platform hides the root from the other)
+  optimize::Candidate c = optimize::refine_pair(sized->pair, sized->sizing, sized->axis, ev, &moved);
+  REQUIRE(c.feasible);
+  c.stripe = optimize::stripe_figures(c.pair, c.design, sized->laser, c.verified->ps_z_mm, q, placed.part);
+  c.price_eur = sized->price;
+  const catalog::Axis* axis = sized->axis;
+  REQUIRE(axis);
+  const std::optional<optimize::Rechoice> r =
+      optimize::rechoose_laser(c, sized->laser, axis, devices.lasers, placed.part, q, false);
+  REQUIRE(r);
+  REQUIRE(r->laser->id == "zlaser-zm18-660-50-45");
+  const optimize::Candidate t = optimize::retune_for_laser(*r, c.design, axis, ev);
+  REQUIRE(t.verified);
+  CHECK(t.design.laser_id == r->laser->id);
+  CHECK(t.design.standoff_mm == c.design.standoff_mm);
+  CHECK(t.design.tilt_deg == c.design.tilt_deg);
+  CHECK(t.design.roi_rows == c.design.roi_rows);
+  CHECK(t.nlopt_evals == 0);
+  // The ZM18's exposure at the standoff: its sizing's (the same standoff: the closed form's is the
+  // laser's own), by calc::light_budget at the sizing's aperture; the frame rate and speed by hand.
+  const catalog::Laser& l = *r->laser;
+  const double d = t.design.standoff_mm, f = pair.lens->f_mm;
+  const double wz = placed.part.working_point_mm.z();
+  calc::LightBudgetInput in;
+  in.laser_power_mw = l.power_mw;
+  in.fan_deg = l.fan_deg;
+  in.laser_distance_mm = std::max({0.55 * placed.part.width_x_mm / std::tan(0.5 * l.fan_deg * M_PI / 180) +
+                                       (wz - placed.part.target_z_min_mm),
+                                   l.working_distance_mm, placed.part.table_bounds.max().z() - wz + 50});
+  in.line_width_mm = l.line_width_mm;
+  in.wavelength_nm = l.wavelength_nm;
+  in.f_number = optimize::choose_aperture(*r->sizing.design, r->pair, placed.part).f_number;
+  in.magnification = f / (d - f);
+  in.pixel_um = pair.camera->pixel_um;
+  in.quantum_efficiency = pair.camera->quantum_efficiency_at(l.wavelength_nm).value_or(calc::kDefaultQuantumEfficiency);
+  in.full_well_e = pair.camera->full_well_e.value_or(calc::kDefaultFullWellE);
+  const double exposure_us = calc::light_budget(in).exposure_us;
+  CHECK(t.design.exposure_us == doctest::Approx(exposure_us).epsilon(1e-9).scale(0));
+  double fps = std::min(pair.camera->max_frame_rate_hz(t.design.roi_rows), 0.5e6 / exposure_us);
+  if (*q.py_mm * fps > axis->max_speed) fps = axis->max_speed / *q.py_mm;
+  MESSAGE("dim line " << c.design.frame_rate_hz << " Hz, ZM18 " << t.design.frame_rate_hz << " Hz (by hand " << fps << ")");
+  CHECK(t.design.frame_rate_hz == doctest::Approx(fps).epsilon(1e-9).scale(0));
+  CHECK(t.design.frame_rate_hz > 1.5 * c.design.frame_rate_hz);
+  CHECK(t.design.speed_mm_s == doctest::Approx(*q.py_mm * fps).epsilon(1e-9).scale(0));
+  // Its stripe figures and price are the ZM18's at its verified ps_z.
+  const calc::WorkingPointNoise own = optimize::stripe_figures(t.pair, t.design, r->laser, t.verified->ps_z_mm, q, placed.part);
+  CHECK(t.stripe.sigma_z_mm == own.sigma_z_mm);
+  CHECK(t.stripe.sigma_z_mm < c.stripe.sigma_z_mm);
 }
