@@ -126,7 +126,7 @@ double max_frame_rate_hz(const catalog::Camera& camera, double rows);
 // The frame rate that minimises the cycle time at x's standoff and rows (x[3] unused): the least
 // of the camera's rate at the rows, the blur limit of the sizing's exposure carried to the standoff
 // (frame_rate_cap_hz), the axis' speed / py and the cycle's optimum sqrt(L a / 2) / py. NLopt's
-// frame rate at each point, and a warm start's.
+// frame rate at each point, and rechoose_laser's for a refined design.
 double best_frame_rate(const Pair& pair, const Sizing& sizing, const std::array<double, 4>& x,
                        const catalog::Axis* axis, const PartInfo& part, const DesignRequest& request);
 // A design at its final integers, the closed form's frame rate (size_pair's rule): rows within the
@@ -142,9 +142,10 @@ double cycle_time_at(const Pair& pair, const Sizing& sizing, const std::array<do
 // two repair steps. The result's feasible flag is set from the verified simulation. When the
 // search finds no design within 2% of every constraint, the full-fidelity run is skipped (the
 // candidate is infeasible, its violation says "(search)").
-// warm: a design of the same pair tuned with another laser (retune_for_laser): the search starts
-// at its standoff and tilt with the second round only (its smaller simplex), its rows and side
-// kept; without refinement its geometry at this sizing's best frame rate is what is verified.
+// warm: a design of the same pair tuned with another laser (retune_for_laser): its side kept, the
+// search starts at its standoff and tilt with the second round only (its smaller simplex; rows and
+// frame rate at each point as always); without refinement its standoff, tilt and rows at this
+// sizing's closed-form frame rate (finalize_design) are what is verified.
 Candidate refine_pair(const Pair& pair, const Sizing& sizing, const catalog::Axis* axis,
                       const Evaluator& evaluator, const Design* warm = nullptr);
 
@@ -233,7 +234,7 @@ std::optional<Rechoice> rechoose_laser(const Candidate& c, const catalog::Laser*
 // The pair tuned again for a re-chosen laser (DESIGN.md "Choosing the laser"): refine_pair with
 // that laser's own sizing (r.sizing: its height, line width, exposure), warm-started at the design
 // tuned for the old laser (its standoff, tilt, rows and side): with the evaluator's request's refine,
-// NLopt's restart round from there, else that geometry at the new laser's best frame rate; then the
+// NLopt's restart round from there, else that geometry at the new laser's closed-form frame rate; then the
 // full-fidelity verification and its repairs. The result carries its stripe figures (at its
 // verified ps_z) and its price with this laser; feasible or not, the caller decides whether it
 // replaces the tuned design.
