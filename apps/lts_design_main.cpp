@@ -297,8 +297,8 @@ void define_request_options(CLI::App& app, Options& o) {
   app.add_option("--snr", o.snr, "the line peak's SNR (default: each camera's light budget, half its full well)");
   app.add_option("--peak", o.peak, "peak detector for the peak sigma_z: cog (default), gauss or zero")
       ->check(CLI::IsMember({"cog", "gauss", "zero"}));
-  app.add_option("--units", o.units, "the part file's length unit (default: the format's: glTF m, STEP/IGES the file's own, "
-                                   "else mm)")
+  app.add_option("--units", o.units, "the part file's length unit (default: the format's: glTF and IFC m, STEP/IGES the "
+                                   "file's own, else mm)")
       ->check(CLI::IsMember({"mm", "cm", "m", "in"}));
   app.add_option("--up", o.up, "the part file's up axis (default: glTF y, else z)")->check(CLI::IsMember({"z", "y"}));
   app.add_option("--rotate-deg", o.rotate_deg, "rotate the part (after --units, --up) by X Y Z deg, R = Rz Ry Rx, before "
@@ -450,7 +450,11 @@ LoadedPart load_design_part(const Options& o) {
   sim::PartUnits part_units{o.units, o.up, o.deflection ? *o.deflection : (o.pz > 0 ? o.pz / 4 : 0)};
   part_units.max_memory_bytes = o.max_memory.empty() ? 0 : sim::parse_memory_size(o.max_memory);  // the mesher's
   sim::PartReport part_report;
-  sim::Mesh part = sim::load_part(o.part_path, part_units, &part_report);
+  // --deflection (and pz / 4) is meant in the part after --scale: the file's at deflection / scale
+  // (DESIGN.md "CAD import and units"); part_units keeps the asked one, as the scene writes it.
+  sim::PartUnits file_units = part_units;
+  file_units.deflection_mm /= o.scale;
+  sim::Mesh part = sim::load_part(o.part_path, file_units, &part_report);
   for (const auto& line : part.repairs.messages(part.name)) std::fprintf(stderr, "lts-design: %s\n", line.c_str());
   const Eigen::Vector3d user_rotate_deg(o.rotate_deg[0], o.rotate_deg[1], o.rotate_deg[2]);
   const Eigen::Matrix3d R_user = sim::rotation_xyz_deg(user_rotate_deg);

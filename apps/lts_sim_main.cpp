@@ -213,6 +213,7 @@ void check_report_writable(const std::string& report_path) {
 void print_groups(const sim::Scene& scene) {
   sim::PartUnits units = scene.part_units;
   if (units.deflection_mm == 0 && scene.requirements.pz_mm > 0) units.deflection_mm = scene.requirements.pz_mm / 4;
+  units.deflection_mm /= scene.part.scale.cwiseAbs().maxCoeff();  // in the scaled part, as prepare_scene
   sim::Mesh part = sim::load_part(scene.part_mesh, units);
   for (auto& v : part.vertices_mm) v = scene.part.scale.cwiseProduct(v);  // the outputs' part frame
   std::fputs(sim::list_groups(part).c_str(), stdout);

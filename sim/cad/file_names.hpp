@@ -22,5 +22,7 @@ inline std::string format_extension(const std::filesystem::path& path) {
 
 inline bool is_step_ext(const std::string& e) { return e == ".step" || e == ".stp"; }
 inline bool is_iges_ext(const std::string& e) { return e == ".iges" || e == ".igs"; }
+// OpenCASCADE's own B-rep text (BRepTools::Write; Draw's save, as occt-misc's .rle files).
+inline bool is_brep_ext(const std::string& e) { return e == ".brep" || e == ".brp" || e == ".rle"; }
 
 }  // namespace lts::sim::cad_detail

@@ -23,6 +23,7 @@
 #include <fmt/format.h>
 
 #include <BRepMesh_IncrementalMesh.hxx>
+#include <BRepTools.hxx>
 #include <BRep_Builder.hxx>
 #include <BRep_Tool.hxx>
 #include <IGESCAFControl_Reader.hxx>
@@ -34,6 +35,7 @@
 #include <Message_Messenger.hxx>
 #include <Poly_Triangulation.hxx>
 #include <STEPCAFControl_Reader.hxx>
+#include <Standard_Failure.hxx>
 #include <STEPControl_Reader.hxx>
 #include <TColStd_SequenceOfAsciiString.hxx>
 #include <TDF_LabelSequence.hxx>
@@ -53,6 +55,7 @@ namespace lts::sim {
 namespace {
 
 using cad_detail::format_extension;
+using cad_detail::is_brep_ext;
 using cad_detail::is_iges_ext;
 using cad_detail::is_step_ext;
 using cad_detail::lower;
@@ -259,10 +262,15 @@ class MemoryGuard : public Message_ProgressIndicator {
 // Tessellates each distinct shape once, in its own frame (BRepMesh_IncrementalMesh, Watson for
 // the faces Delabella leaves), at tess' deflection or 1e-3 of the part's diagonal. Throws
 // InputError when the mesher passes tess.max_resident_bytes.
-void tessellate(const std::vector<TopoDS_Shape>& shapes, const Tessellation& tess, CadInfo& info,
-                const std::string& name) {
+void tessellate(const std::vector<TopoDS_Shape>& shapes, const Tessellation& tess, double mm_per_given_unit,
+                CadInfo& info, const std::string& name) {
   using Clock = std::chrono::steady_clock;
-  double deflection = tess.deflection_mm;
+  // tess.deflection_mm is meant in the part as its caller reads it: where the user says the file's
+  // numbers are in another unit (mm_per_given_unit > 0), OpenCASCADE's mm are that much larger or
+  // smaller than the part's.
+  const double mm_per_part_mm =
+      mm_per_given_unit > 0 && info.mm_per_file_unit > 0 ? info.mm_per_file_unit / mm_per_given_unit : 1.0;
+  double deflection = tess.deflection_mm * mm_per_part_mm;
   if (deflection == 0) {
     // Default: 1e-3 of the part's diagonal (the whole part's box, all shapes).
     Eigen::AlignedBox3d all;
@@ -293,7 +301,7 @@ void tessellate(const std::vector<TopoDS_Shape>& shapes, const Tessellation& tes
         "{}: tessellating at a deflection of {:g} mm was stopped at {:.2f} GB of memory (limit {:.2f} GB: "
         "--max-memory, or 80 % of what is available), {} of {} faces meshed: give a coarser --deflection "
         "(a scene's [part] deflection_mm), or check the part's unit",
-        name, deflection, guard->seen() / 1e9, tess.max_resident_bytes / 1e9, meshed, faces));
+        name, deflection / mm_per_part_mm, guard->seen() / 1e9, tess.max_resident_bytes / 1e9, meshed, faces));
   };
   for (const auto& s : shapes) {
     BRepMesh_IncrementalMesh mesher(s, params, guard->Start());
@@ -320,11 +328,15 @@ void tessellate(const std::vector<TopoDS_Shape>& shapes, const Tessellation& tes
 
 }  // namespace
 
-Mesh read_cad(const std::filesystem::path& path, const Tessellation& tess, CadInfo* info_out) {
+// mm_per_given_unit: mm per unit of --units / [part] units where the user said the file's numbers
+// are in that unit (tess.deflection_mm is then meant in it); 0: the file's own unit.
+Mesh read_cad(const std::filesystem::path& path, const Tessellation& tess, double mm_per_given_unit,
+              CadInfo* info_out) {
   const std::string name = path.string();
   const std::string ext = format_extension(path);
   const bool step = is_step_ext(ext);
-  if (!step && !is_iges_ext(ext)) throw InputError(fmt::format("{}: not a STEP or IGES file name", name));
+  const bool brep = is_brep_ext(ext);
+  if (!step && !brep && !is_iges_ext(ext)) throw InputError(fmt::format("{}: not a STEP, IGES or BREP file name", name));
   {
     std::ifstream probe(path, std::ios::binary);
     if (!probe) throw InputError(fmt::format("{}: cannot open the CAD file", name));
@@ -344,7 +356,7 @@ Mesh read_cad(const std::filesystem::path& path, const Tessellation& tess, CadIn
   Interface_Static::SetCVal("xstep.cascade.unit", "MM");
 
   CadInfo info;
-  info.format = step ? "STEP" : "IGES";
+  info.format = step ? "STEP" : brep ? "BREP" : "IGES";
   using Clock = std::chrono::steady_clock;
   auto since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
   auto t0 = Clock::now();
@@ -385,6 +397,36 @@ Mesh read_cad(const std::filesystem::path& path, const Tessellation& tess, CadIn
     }
     if (reader.NbRootsForTransfer() == 0) throw InputError(fmt::format("{}: the STEP file has no shapes", name));
     transferred = reader.Transfer(doc);
+  } else if (brep) {
+    // One shape in OpenCASCADE's own text, without a unit (read as mm) or names (solid<j>/face<k>).
+    TopoDS_Shape shape;
+    const BRep_Builder builder;
+    const std::string content = is_gz(path) ? gunzip(path, name) : std::string();
+    std::ifstream file(path, std::ios::binary);
+    std::istringstream unzipped(content);
+    std::istream& in = is_gz(path) ? static_cast<std::istream&>(unzipped) : file;
+    // The reader looks for its header line and prints to stdout where there is none: check first.
+    std::string head(4096, '\0');
+    in.read(head.data(), static_cast<std::streamsize>(head.size()));
+    head.resize(static_cast<std::size_t>(in.gcount()));
+    if (head.find("CASCADE Topology V") == std::string::npos)
+      throw InputError(fmt::format("{}: cannot read the BREP file (no \"CASCADE Topology\" header in its first 4 kB)", name));
+    in.clear();
+    in.seekg(0);
+    try {
+      BRepTools::Read(shape, in, builder);
+    } catch (const Standard_Failure& e) {
+      throw InputError(fmt::format("{}: cannot read the BREP file: {}", name, e.GetMessageString()));
+    }
+    if (shape.IsNull()) throw InputError(fmt::format("{}: cannot read the BREP file (no CASCADE Topology shape in it)", name));
+    info.read_s = since(t0);
+    t0 = Clock::now();
+    // Without XCAF's automatic label name ("COMPOUND"): the file names nothing, so solid<j>/face<k>.
+    const Standard_Boolean naming = XCAFDoc_ShapeTool::AutoNaming();
+    XCAFDoc_ShapeTool::SetAutoNaming(Standard_False);
+    XCAFDoc_DocumentTool::ShapeTool(doc->Main())->AddShape(shape, Standard_False);
+    XCAFDoc_ShapeTool::SetAutoNaming(naming);
+    transferred = true;
   } else {
     std::optional<TempFile> tmp;
     std::string file = name;
@@ -427,7 +469,7 @@ Mesh read_cad(const std::filesystem::path& path, const Tessellation& tess, CadIn
   // First the distinct shapes, tessellated once each in their own frame, then every instance.
   std::vector<TopoDS_Shape> shapes;
   for (int i = 1; i <= roots.Length(); ++i) visit(st, roots(i), TopLoc_Location(), "", builder, shapes, true);
-  tessellate(shapes, tess, info, name);
+  tessellate(shapes, tess, mm_per_given_unit, info, name);
   t0 = Clock::now();
   for (int i = 1; i <= roots.Length(); ++i) visit(st, roots(i), TopLoc_Location(), "", builder, shapes, false);
   info.convert_s = since(t0);
@@ -444,14 +486,15 @@ Mesh read_cad(const std::filesystem::path& path, const Tessellation& tess, CadIn
 
 // The module's one entry point (sim/src/cad_import.cpp): 0 and the mesh, or 2 and the message of
 // the InputError, 1 and another error's. No exception crosses the dlopen boundary. The name carries
-// the version of its arguments (v4: Tessellation::max_resident_bytes), so a program and a module of two
+// the version of its arguments (v5: mm_per_given_unit, the user's unit the deflection is meant in), so a program and a module of two
 // different builds refuse each other cleanly instead of crashing.
-extern "C" __attribute__((visibility("default"))) int lts_cad_read_v4(const char* path,
+extern "C" __attribute__((visibility("default"))) int lts_cad_read_v5(const char* path,
                                                                    const lts::sim::Tessellation* tess,
+                                                                   double mm_per_given_unit,
                                                                    lts::sim::Mesh* mesh, lts::sim::CadInfo* info,
                                                                    std::string* error) {
   try {
-    *mesh = lts::sim::read_cad(path, *tess, info);
+    *mesh = lts::sim::read_cad(path, *tess, mm_per_given_unit, info);
     return 0;
   } catch (const lts::sim::InputError& e) {
     *error = e.what();

@@ -19,11 +19,14 @@ namespace lts::sim {
 namespace {
 
 using cad_detail::format_extension;
+using cad_detail::is_brep_ext;
 using cad_detail::is_iges_ext;
 using cad_detail::is_step_ext;
 using cad_detail::lower;
 
-using ReadFn = int (*)(const char*, const Tessellation*, Mesh*, CadInfo*, std::string*);
+// The module's lts_cad_read_v5: path, tessellation, mm per unit of the user's --units (0: the
+// file's own; the deflection is meant in it), the mesh, the file's info, the error message.
+using ReadFn = int (*)(const char*, const Tessellation*, double, Mesh*, CadInfo*, std::string*);
 
 // liblts_cad.so beside the running program (build/bin), else where the build put it.
 ReadFn cad_module(const std::string& name) {
@@ -45,9 +48,9 @@ ReadFn cad_module(const std::string& name) {
         why = ::dlerror();
         continue;
       }
-      fn = reinterpret_cast<ReadFn>(::dlsym(h, "lts_cad_read_v4"));
+      fn = reinterpret_cast<ReadFn>(::dlsym(h, "lts_cad_read_v5"));
       if (fn) return;
-      why = p + ": no lts_cad_read_v4 (a module of another build)";
+      why = p + ": no lts_cad_read_v5 (a module of another build)";
     }
     if (why.empty()) why = "liblts_cad.so not found beside the program";
   });
@@ -59,20 +62,31 @@ ReadFn cad_module(const std::string& name) {
 
 bool is_cad_file(const std::filesystem::path& path) {
   const std::string e = format_extension(path);
-  return is_step_ext(e) || is_iges_ext(e);
+  return is_step_ext(e) || is_iges_ext(e) || is_brep_ext(e);
 }
 
-Mesh load_cad(const std::filesystem::path& path, const Tessellation& tess, CadInfo* info_out) {
+namespace {
+
+// load_cad with the user's unit for the file's numbers (mm per unit; 0: the file's own), in which
+// tess.deflection_mm is meant.
+Mesh load_cad_in(const std::filesystem::path& path, const Tessellation& tess, double mm_per_given_unit,
+                 CadInfo* info_out) {
   const std::string name = path.string();
   const ReadFn read = cad_module(name);
   Mesh mesh;
   CadInfo info;
   std::string error;
-  const int status = read(name.c_str(), &tess, &mesh, &info, &error);
+  const int status = read(name.c_str(), &tess, mm_per_given_unit, &mesh, &info, &error);
   if (status == 2) throw InputError(error);
   if (status != 0) throw std::runtime_error(error);
   if (info_out) *info_out = info;
   return mesh;
+}
+
+}  // namespace
+
+Mesh load_cad(const std::filesystem::path& path, const Tessellation& tess, CadInfo* info_out) {
+  return load_cad_in(path, tess, 0, info_out);
 }
 
 double mm_per_unit(const std::string& unit, const std::string& what) {
@@ -86,6 +100,10 @@ double mm_per_unit(const std::string& unit, const std::string& what) {
 std::string default_units(const std::filesystem::path& path) {
   const std::string e = format_extension(path);
   if (e == ".gltf" || e == ".glb") return "m";  // glTF 2.0 specification, 3.5: metres
+  // IFC: assimp's reader converts the file's IfcSIUnit to metres (and turns the file's Z-up to +Y
+  // up, below): AC14-FZK-Haus.ifc (METRE, storeys at 0 and 2.7) comes out 18 x 7.3 x 16, y the height.
+  if (e == ".ifc") return "m";
+  if (is_brep_ext(e)) return "mm";  // a BREP file has no unit: OpenCASCADE's (and lts's) mm
   if (is_cad_file(path)) return "file";
   return "mm";
 }
@@ -93,6 +111,7 @@ std::string default_units(const std::filesystem::path& path) {
 std::string default_up(const std::filesystem::path& path) {
   const std::string e = format_extension(path);
   if (e == ".gltf" || e == ".glb") return "y";  // glTF 2.0 specification, 3.4: +Y up
+  if (e == ".ifc") return "y";                   // as assimp's IFC reader gives it (above)
   return "z";
 }
 
@@ -138,9 +157,13 @@ Mesh load_part(const std::filesystem::path& path, const PartUnits& units, PartRe
     Tessellation tess;
     tess.deflection_mm = units.deflection_mm;
     tess.max_resident_bytes = mesh_memory_limit(units.max_memory_bytes);
-    mesh = load_cad(path, tess, &info);  // in mm by the file's own unit
+    // In mm by the file's own unit; the deflection is meant in the user's unit where one is given.
+    mesh = load_cad_in(path, tess, units.units.empty() ? 0.0 : mm_per_unit(units.units, name), &info);
     r.cad = info;
-    if (units.units.empty()) {
+    if (units.units.empty() && info.format == "BREP") {
+      r.units = "mm";  // BREP stores no unit
+      r.units_source = "format default";
+    } else if (units.units.empty()) {
       r.units = "file";
       r.units_source = info.file_unit.empty() ? "the file's unit" : fmt::format("the file's unit, {}", lower(info.file_unit));
     } else {

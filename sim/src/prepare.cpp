@@ -26,10 +26,15 @@ PreparedScene prepare_scene(const Scene& scene, int threads) {
   PartUnits units = scene.part_units;
   // A CAD part tessellated at a quarter of the asked height resolution unless the scene says.
   if (units.deflection_mm == 0 && scene.requirements.pz_mm > 0) units.deflection_mm = scene.requirements.pz_mm / 4;
+  // The deflection is meant in the scaled part (DESIGN.md "CAD import and units"): the file's at
+  // deflection / scale, for a scale per axis its largest.
+  units.deflection_mm /= scene.part.scale.cwiseAbs().maxCoeff();
   const Mesh part = load_part(scene.part_mesh, units, &out.part_report);
   std::vector<Mesh> fixtures;
   for (const auto& f : scene.fixtures) {
-    Mesh m = load_part(f.mesh, f.units);
+    PartUnits fixture_units = f.units;
+    fixture_units.deflection_mm /= f.placement.scale.cwiseAbs().maxCoeff();  // as the part's
+    Mesh m = load_part(f.mesh, fixture_units);
     const Eigen::Isometry3d T = placement_transform(f.placement);
     for (auto& v : m.vertices_mm) v = T * f.placement.scale.cwiseProduct(v);
     fixtures.push_back(std::move(m));

@@ -8,7 +8,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -67,7 +69,8 @@ TEST_CASE("lts-design on hammer.iges: 38 m in the file's own mm, warned, scaled 
   const Out w = run("lts-design --part " + kHammer + " --pz 2 --deflection 20 -q --cameras basler-daa1440-220um --no-refine");
   CHECK(w.text.find("warning: " + kHammer + ": the part is 3.843e+04 mm across, larger than 5 m, read in the file's own unit: "
                       "if that is not the file's unit, give --units, or --scale (0.01 makes it 384.3 mm)") != std::string::npos);
-  const Out s = run("lts-design --part " + kHammer + " --pz 2 --deflection 20 -q --cameras basler-daa1440-220um --no-refine --scale 0.01");
+  // --deflection is meant in the scaled part: 0.2 mm of it is the 20 mm of the file above.
+  const Out s = run("lts-design --part " + kHammer + " --pz 2 --deflection 0.2 -q --cameras basler-daa1440-220um --no-refine --scale 0.01");
   CHECK(s.text.find("size 131.8 x 42.88 x 384.3 mm") != std::string::npos);
   CHECK(s.text.find("warning") == std::string::npos);
 }
@@ -97,5 +100,69 @@ TEST_CASE("lts-sim --max-memory stops the CAD mesher: screw.step at 0.0003 mm re
   const Out roomy = run("lts-sim " + scene.string() + " --list-groups --max-memory 2G");
   CHECK(roomy.status == 0);
   CHECK(roomy.text.find("the product name/face10 ") != std::string::npos);
+  std::filesystem::remove(scene);
+}
+
+namespace {
+
+// The triangles --list-groups counts over all groups (a group's line: name, triangles, area, box;
+// names may hold blanks, so the two numbers are read back from the box's "  [").
+long listed_triangles(const std::string& text) {
+  long total = 0;
+  std::size_t at = text.find('\n');  // the header
+  while (at != std::string::npos && at + 1 < text.size()) {
+    const std::size_t end = text.find('\n', at + 1);
+    const std::string line = text.substr(at + 1, end == std::string::npos ? std::string::npos : end - at - 1);
+    at = end;
+    const std::size_t box = line.rfind("  [");
+    if (box == std::string::npos) continue;
+    std::istringstream words(line.substr(0, box));
+    std::vector<std::string> w;
+    for (std::string s; words >> s;) w.push_back(s);
+    if (w.size() >= 3) total += std::stol(w[w.size() - 2]);
+  }
+  return total;
+}
+
+}  // namespace
+
+TEST_CASE("--deflection is meant in the part as scaled: --units and --scale tessellate screw.step as the same chord in mm") {
+  if (!std::filesystem::exists(kScrew)) return;
+  // screw.step is in mm. Read as cm (--units cm) or scaled by 10 (--scale 10), the part is 10 x
+  // larger, so a deflection of 0.5 mm of that part is 0.05 mm of the file: OpenCASCADE must mesh it
+  // exactly as --deflection 0.05 on the file as it is (the same triangles; before, the 0.5 went to
+  // the mesher in the file's mm and gave a 10 x coarser faceting than the line said).
+  const Out plain = run("lts-design --part " + kScrew + " --list-groups --deflection 0.05");
+  REQUIRE(plain.status == 0);
+  const long n = listed_triangles(plain.text);
+  CHECK(n > 1000);  // 1 462 (tests/cad)
+  const Out cm = run("lts-design --part " + kScrew + " --list-groups --deflection 0.5 --units cm");
+  CHECK(cm.status == 0);
+  CHECK(listed_triangles(cm.text) == n);
+  const Out scaled = run("lts-design --part " + kScrew + " --list-groups --deflection 0.5 --scale 10");
+  CHECK(scaled.status == 0);
+  CHECK(listed_triangles(scaled.text) == n);
+  // The coarser chord at the file's scale is a different (smaller) mesh: the count can tell.
+  const Out coarse = run("lts-design --part " + kScrew + " --list-groups --deflection 0.5");
+  CHECK(listed_triangles(coarse.text) < n);
+
+  // lts-sim: [part] scale and units do the same to [part] deflection_mm.
+  const std::filesystem::path scene = std::string(LTS_BINARY_DIR) + "/test_cad_deflection_scale.toml";
+  auto write_scene = [&](const std::string& part_keys) {
+    std::ofstream f(scene);
+    f << "[part]\nmesh = \"" << kScrew << "\"\n" << part_keys << "\n\n"
+      << "[[laser]]\norigin_mm = [0, 0, 400]\nfan_deg = 30\nsamples = 256\n\n"
+      << "[[camera]]\ncamera = \"basler-aca1300-200um\"\nlens = \"computar-m1614-mp2\"\nstandoff_mm = 320\n"
+      << "tilt_deg = 30\nside = \"-y\"\ntarget_mm = [0, 0, 20]\n\n"
+      << "[motion]\nspeed_mm_s = 40\naccel_mm_s2 = 1000\nframe_rate_hz = 200\n";
+  };
+  for (const char* keys : {"deflection_mm = 0.5\nscale = 10", "deflection_mm = 0.5\nscale = [10, 2, 1]",
+                           "deflection_mm = 0.5\nunits = \"cm\""}) {
+    CAPTURE(keys);
+    write_scene(keys);
+    const Out s = run("lts-sim " + scene.string() + " --list-groups");
+    CHECK(s.status == 0);
+    CHECK(listed_triangles(s.text) == n);
+  }
   std::filesystem::remove(scene);
 }

@@ -19,6 +19,8 @@
 
 #include <BRepAlgoAPI_Fuse.hxx>
 #include <BRepGProp.hxx>
+#include <BRepTools.hxx>
+#include <BRep_Builder.hxx>
 #include <BRepPrimAPI_MakeBox.hxx>
 #include <BRepPrimAPI_MakeCylinder.hxx>
 #include <GProp_GProps.hxx>
@@ -290,10 +292,11 @@ TEST_CASE("component8.step.gz (gmsh-doc): read through gzip, the file's millimet
   CHECK(ex.volume_mm3 > 0);
   CHECK(std::abs(signed_volume_mm3(m) - ex.volume_mm3) <= d * ex.area_mm2);
 
-  // --units in: the file's numbers read as inches, 25.4 x the file's millimetres.
+  // --units in: the file's numbers read as inches, 25.4 x the file's millimetres. The deflection is
+  // meant in the part so read: 25.4 d is the same chord of the file, so the same triangles.
   sim::PartReport mm, in;
   const sim::Mesh a = sim::load_part(kComponent8, {"", "", d}, &mm);
-  const sim::Mesh b = sim::load_part(kComponent8, {"in", "", d}, &in);
+  const sim::Mesh b = sim::load_part(kComponent8, {"in", "", 25.4 * d}, &in);
   CHECK(mm.units == "file");
   CHECK(in.units == "in");
   REQUIRE(a.vertices_mm.size() == b.vertices_mm.size());
@@ -327,10 +330,79 @@ TEST_CASE("hammer.iges (occt-misc): IGES surfaces, one group per face, area as t
   sim::load_part(kHammer, {"", "", 20}, &rep);
   CHECK(rep.size_mm.maxCoeff() > 5000);
   CHECK(rep.warning.find("larger than 5 m") != std::string::npos);
-  // --units in: the file's numbers as inches, 25.4 x its millimetres.
+  // --units in: the file's numbers as inches, 25.4 x its millimetres (the same chord of the file:
+  // the deflection is meant in inches-read millimetres).
   sim::PartReport in;
-  sim::load_part(kHammer, {"in", "", 20}, &in);
+  sim::load_part(kHammer, {"in", "", 25.4 * 20}, &in);
   CHECK(in.size_mm.z() == doctest::Approx(25.4 * rep.size_mm.z()).epsilon(1e-12).scale(0));
+}
+
+TEST_CASE("OpenCASCADE's BREP (occt-misc bottle.brep, Draw's Piston.rle): one group per face, mm, volume within deflection x area") {
+  // Before, .brep and .rle went to assimp ("No suitable reader found"): 42 of occt-misc's parts.
+  for (const char* file : {"/usr/share/opencascade/data/occ/bottle.brep", "/usr/share/opencascade/data/occ/Piston.rle"}) {
+    CAPTURE(file);
+    if (!installed(file)) continue;
+    // The reference: the same file through BRepTools::Read alone, OpenCASCADE's B-rep properties.
+    TopoDS_Shape s;
+    const BRep_Builder b;
+    REQUIRE(BRepTools::Read(s, file, b));
+    GProp_GProps vp, sp;
+    BRepGProp::VolumeProperties(s, vp);
+    BRepGProp::SurfaceProperties(s, sp);
+    TopTools_IndexedMapOfShape faces;
+    TopExp::MapShapes(s, TopAbs_FACE, faces);
+    const double d = 0.05;
+    sim::CadInfo info;
+    const sim::Mesh m = sim::load_cad(file, {d, 20}, &info);
+    CHECK(info.format == "BREP");
+    CHECK(info.faces == faces.Extent());
+    CHECK(static_cast<int>(m.group_names.size()) == faces.Extent());
+    CHECK(m.group_names.front() == "solid1/face1");  // a BREP file names nothing
+    CHECK(std::abs(signed_volume_mm3(m) - vp.Mass()) <= d * sp.Mass());
+    CHECK(std::abs(area_mm2(m) - sp.Mass()) <= 0.02 * sp.Mass());
+    // No unit in the file: mm, said so; --units still applies.
+    sim::PartReport rep;
+    sim::load_part(file, {"", "", d}, &rep);
+    CHECK(rep.units == "mm");
+    CHECK(rep.units_source == "format default");
+    sim::PartReport in;
+    sim::load_part(file, {"in", "", d}, &in);
+    CHECK(in.size_mm.z() == doctest::Approx(25.4 * rep.size_mm.z()).epsilon(1e-9).scale(0));
+  }
+  // Not a BREP under the name: refused naming the file.
+  const fs::path junk = fs::temp_directory_path() / ("lts-test-cad-junk-" + std::to_string(::getpid()) + ".brep");
+  std::ofstream(junk) << "not a B-rep\n";
+  std::string what = "no error";
+  try {
+    sim::load_mesh(junk);
+  } catch (const sim::InputError& e) {
+    what = e.what();
+  }
+  CHECK(what.rfind(junk.string() + ": cannot read the BREP file", 0) == 0);
+  fs::remove(junk);
+}
+
+TEST_CASE("IFC (assimp-testmodels AC14-FZK-Haus.ifc): metres and +Y up as assimp gives them, a house of metres") {
+  const std::string file = "/usr/share/assimp/models/IFC/AC14-FZK-Haus.ifc";
+  if (!installed(file)) return;
+  // The file says IFCSIUNIT(*,.LENGTHUNIT.,$,.METRE.) and puts its storeys at 0 and 2.7; assimp
+  // gives metres with the height along +Y. Before, it was read as mm, Z-up: an 18 x 7.3 x 16 mm
+  // part, under the size warning's 1 mm - 5 m, so nobody was told.
+  sim::PartReport rep;
+  const sim::Mesh m = sim::load_part(file, {}, &rep);
+  CHECK(rep.units == "m");
+  CHECK(rep.units_source == "format default");
+  CHECK(rep.up == "y");
+  CHECK(rep.size_mm.z() > 2700);   // above the upper storey's floor
+  CHECK(rep.size_mm.z() < 10000);  // a two-storey house
+  CHECK(rep.size_mm.x() > rep.size_mm.z());
+  CHECK(rep.size_mm.y() > rep.size_mm.z());
+  CHECK(rep.warning.find("larger than 5 m") != std::string::npos);
+  // The same as saying so.
+  sim::PartReport said;
+  sim::load_part(file, {"m", "y", 0}, &said);
+  CHECK(said.size_mm == rep.size_mm);
+  CHECK(said.units_source == "given");
 }
 
 TEST_CASE("glTF: metres and +Y up by the specification, x_part = 1000 (x, -z, y)") {

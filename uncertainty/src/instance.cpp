@@ -49,7 +49,11 @@ class InstanceTrials {
                  const std::vector<char>& active, std::size_t n_quantities)
       : values(n_quantities), sim_(sim), cameras_(cameras), laser_(laser), trajectory_(trajectory), scene_(scene),
         opt_(opt), refs_(refs), groups_(groups), active_(active), out_(n_quantities) {
-    for (const auto& f : scene.fixtures) fixtures_.push_back(placed(load_part(f.mesh, f.units), f.placement));
+    for (const auto& f : scene.fixtures) {
+      PartUnits units = f.units;
+      units.deflection_mm /= f.placement.scale.cwiseAbs().maxCoeff();  // in the scaled fixture, as prepare_scene
+      fixtures_.push_back(placed(load_part(f.mesh, units), f.placement));
+    }
     samples_part = samples_in_part(sim, scene.part);
     radius_ = sample_radius(ideal);
     if (!samples_part.empty() && radius_ > 0 && opt.sample_std_trials > 0)
