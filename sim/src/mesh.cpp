@@ -106,8 +106,18 @@ Mesh read_with_assimp(const std::filesystem::path& path) {
   // aiProcess_Triangulate: assimp 5.2's triangulation asserts (abort) on malformed faces (found by
   // fuzz/fuzz_mesh). Degenerate and duplicate triangles are repaired by repair_mesh.
   const aiScene* scene = importer.ReadFile(name, aiProcess_JoinIdenticalVertices | aiProcess_ValidateDataStructure);
-  if (!scene || !scene->mRootNode)
+  if (!scene || !scene->mRootNode) {
+    // An extension no reader claims: assimp then tries every reader on the content and reports the
+    // last one's complaint (a VRML .wrl: "BLEND: BLENDER magic bytes are missing"), which names a
+    // format the file is not. Say what the file's extension is and what lts reads instead.
+    const std::string ext = path.extension().string();
+    if (!ext.empty() && !importer.IsExtensionSupported(ext))
+      throw InputError(fmt::format(
+          "{}: cannot read the mesh: no reader for '{}' files (lts reads STEP, IGES, BREP, OBJ, STL, PLY, "
+          "glTF and assimp 5.2's other formats: 3DS, DAE, FBX, OFF, X, ...); export the part as STEP, STL or PLY",
+          name, ext));
     throw InputError(fmt::format("{}: cannot read the mesh: {}", name, importer.GetErrorString()));
+  }
 
   Mesh mesh;
   mesh.name = name;

@@ -289,6 +289,13 @@ TEST_CASE("lts-sim bad meshes: status 2, one line naming the mesh file, --out un
     write_file(m, std::string("\x7f\x45\x4c\x46\x02\x01\x01\0\0\0 binary junk \xff\xfe\n", 27));
     check_bad_scene(dir, SceneText(m.string()).text(), {"junk.obj"});
   }
+  SUBCASE("an extension no reader has (.wrl: VRML, not in assimp 5.2): says so, not another format's complaint") {
+    // Before: assimp's last reader tried spoke ("BLEND: BLENDER magic bytes are missing" for
+    // assimp-testmodels' Wuson.wrl, "No suitable reader found ..." here).
+    const fs::path m = dir.path / "part.wrl";
+    write_file(m, "#VRML V2.0 utf8\nShape { geometry Box { size 1 1 1 } }\n");
+    check_bad_scene(dir, SceneText(m.string()).text(), {"part.wrl", "no reader for '.wrl' files", "export the part as STEP"});
+  }
   SUBCASE("PLY header without end_header (assimp 5.2 would never return)") {
     const fs::path m = dir.path / "cut.ply";
     write_file(m, "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n");
