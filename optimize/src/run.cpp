@@ -333,8 +333,13 @@ void explain_infeasible(Job& job) {
     if (a && a->id == b.design.axis_id) axis = a;
   const std::string all = check_constraints(*b.verified, b.design, b.pair, axis, q, true);
   b.violation = all.empty() ? b.violation : all;
+  // A second camera helps a design that sees part of the target, not one that sees nothing: then
+  // the part's size, unit or pose is the likelier cause (a 0.1 mm bearing read in the wrong unit).
+  const bool nothing = b.verified->points == 0;
   const std::string hint =
-      q.rig == Rig::single && all.find("coverage") != std::string::npos ? " (try --rig dual)" : "";
+      nothing ? " (nothing measured: check the part's size line, --units, --scale and --rotate-deg)"
+      : q.rig == Rig::single && all.find("coverage") != std::string::npos ? " (try --rig dual)"
+                                                                            : "";
   const Design& d = b.design;
   report.no_feasible_message =
       fmt::format("no pair meets every constraint; nearest: {} at {:.1f} mm, tilt {:.2f} deg, {}+{} rows: {}{}",

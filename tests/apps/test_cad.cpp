@@ -166,3 +166,16 @@ TEST_CASE("--deflection is meant in the part as scaled: --units and --scale tess
   }
   std::filesystem::remove(scene);
 }
+
+TEST_CASE("lts-design on a part that nothing measures (bearing.iges, 0.122 mm in its stated mm): the hint names the part's size, not --rig dual") {
+  // occt-misc bearing.iges says MM but holds metres: 0.122 mm across. Every scan measured no
+  // point, and the nearest miss said "(try --rig dual)", which cannot help (main's lts-design).
+  const std::string bearing = "/usr/share/opencascade/data/iges/bearing.iges";
+  if (!std::filesystem::exists(bearing)) return;
+  const Out o = run("lts-design --part " + bearing + " --pz 0.02 -q --cameras basler-aca1920-25uc");
+  CHECK(o.status == 3);
+  CHECK(o.text.find("smaller than 1 mm") != std::string::npos);  // the size warning
+  CHECK(o.text.find("no points measured") != std::string::npos);
+  CHECK(o.text.find("(nothing measured: check the part's size line, --units, --scale and --rotate-deg)") != std::string::npos);
+  CHECK(o.text.find("try --rig dual") == std::string::npos);
+}
