@@ -338,8 +338,10 @@ void explain_infeasible(Job& job) {
   const bool nothing = b.verified->points == 0;
   const std::string hint =
       nothing ? " (nothing measured: check the part's size line, --units, --scale and --rotate-deg)"
-      : q.rig == Rig::single && all.find("coverage") != std::string::npos ? " (try --rig dual)"
-                                                                            : "";
+      : all.find("coverage") == std::string::npos ? ""
+      : q.rig == Rig::single ? " (try --rig dual)"
+                             : " (two cameras still miss it: lower --coverage, or name the surfaces to measure with "
+                               "--target, see --list-groups)";
   const Design& d = b.design;
   report.no_feasible_message =
       fmt::format("no pair meets every constraint; nearest: {} at {:.1f} mm, tilt {:.2f} deg, {}+{} rows: {}{}",

@@ -179,3 +179,16 @@ TEST_CASE("lts-design on a part that nothing measures (bearing.iges, 0.122 mm in
   CHECK(o.text.find("(nothing measured: check the part's size line, --units, --scale and --rotate-deg)") != std::string::npos);
   CHECK(o.text.find("try --rig dual") == std::string::npos);
 }
+
+TEST_CASE("lts-design --rig dual that still misses coverage (linkrods.step) names what is left to try") {
+  // occt-misc linkrods.step, 5 x 1.5 x 2 mm: single rig 0.51 "(try --rig dual)", dual 0.66 and
+  // before, no hint at all.
+  const std::string linkrods = "/usr/share/opencascade/data/step/linkrods.step";
+  if (!std::filesystem::exists(linkrods)) return;
+  const Out o = run("lts-design --part " + linkrods + " --pz 0.02 -q --rig dual --cameras basler-aca1440-220um");
+  CHECK(o.status == 3);
+  CHECK(o.text.find("coverage 0.") != std::string::npos);
+  CHECK(o.text.find("(two cameras still miss it: lower --coverage, or name the surfaces to measure with --target, see "
+                    "--list-groups)") != std::string::npos);
+  CHECK(o.text.find("try --rig dual") == std::string::npos);
+}
