@@ -11,6 +11,7 @@
 // detectors (Eigen, Boost and the others in the brief have no such model).
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -632,17 +633,17 @@ PeakSigmaCurve::PeakSigmaCurve(PeakDetector d, double snr) : PeakSigmaCurve(d, P
 
 PeakSigmaCurve::PeakSigmaCurve(PeakDetector d, PeakNoise noise) : detector_(d), noise_(noise) {
   check_noise(noise);
-  const auto n = static_cast<std::size_t>((kPeakCurveMaxWidthPx - kMinLineWidthPx) * kStepsPerPx) + 1;
-  sigma_v_px_.resize(n);
-  for (std::size_t k = 0; k < n; ++k)
-    sigma_v_px_[k] = peak_sigma_v_px(d, kMinLineWidthPx + static_cast<double>(k) / kStepsPerPx, noise);
-  last_ = static_cast<double>(n - 1);
+  static_assert(kU0 == 0.0625f && kU1 == 256.0f, "the nodes span whole octaves of u: kU0 and kU1 powers of 2");
+  const std::uint32_t last = (std::bit_cast<std::uint32_t>(kU1) >> kShift) - kBase;  // kU1's node
+  sigma_v_px_.resize(last + 1);
+  for (std::uint32_t k = 0; k <= last; ++k)
+    sigma_v_px_[k] = peak_sigma_v_px(d, std::sqrt(static_cast<double>(std::bit_cast<float>((kBase + k) << kShift))), noise);
 }
 
 double PeakSigmaCurve::outside(double line_width_px) const {
-  // below the floor (a positive width is taken as the floor) the first node; w <= 0 and NaN throw
-  if (line_width_px > 0 && line_width_px < kMinLineWidthPx) return sigma_v_px_.front();
-  return peak_sigma_v_px(detector_, line_width_px, noise_);
+  return peak_sigma_v_px(detector_, line_width_px, noise_);  // w <= 0 or NaN: throws naming it
 }
+
+double PeakSigmaCurve::wide(double u_px2) const { return peak_sigma_v_px(detector_, std::sqrt(u_px2), noise_); }
 
 }  // namespace lts::calc

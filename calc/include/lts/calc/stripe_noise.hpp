@@ -4,7 +4,9 @@
 // detector's noise from the line's width on the sensor and the signal-to-noise ratio, a simple
 // light budget for that ratio, and which of pixel, peak detection or speckle binds. Pure math,
 // no I/O. Lengths in mm, angles in radians (*_rad), widths on the sensor in pixels (*_px).
+#include <bit>
 #include <cstddef>
+#include <cstdint>
 #include <numbers>
 #include <optional>
 #include <string_view>
@@ -148,37 +150,57 @@ double peak_sigma_v_px(PeakDetector d, double line_width_px, double snr);
 // Throws std::invalid_argument for w <= 0, snr <= 0 or a shot fraction outside [0, 1].
 double peak_sigma_v_px(PeakDetector d, double line_width_px, PeakNoise noise);
 // peak_sigma_v_px at one detector and noise (a camera's, in the scan's physics noise), as a function
-// of the width alone, for millions of points: the values at widths kMinLineWidthPx + k / 1024 px up
-// to kPeakCurveMaxWidthPx computed once (16 129 calls, about 0.4 ms; 129 kB; under shot noise
-// 10-13 ms CPU below snr 100, the noise's own Monte Carlo, 4 ms for the 3-point fit above and
-// 0.4 ms for the others), linearly interpolated
-// between them (a few ns a point against 25-38 ns a call); wider lines call peak_sigma_v_px. Fine
-// steps because the model is not smooth: the zero crossing's box filter steps with the width, and
-// the centre of gravity's bias at high snr ripples as pixels cross its threshold. Measured against
-// peak_sigma_v_px on widths off the nodes, three detectors at snr 10, 70 and 1000: 99.9 % of widths
-// within 3.1e-4 relative, all within 4e-3 (the centre of gravity at snr 1000 near 11.7 px)
-// (tests/calc/test_stripe_noise.cpp). Throws as peak_sigma_v_px for snr <= 0 and, when called, for
-// w <= 0.
+// of the width alone, for millions of points: its values computed once at nodes from
+// kMinLineWidthPx to kPeakCurveMaxWidthPx and linearly interpolated between them (a few ns a
+// point against 25-38 ns a call); wider lines call peak_sigma_v_px. The nodes are uniform in the
+// float bit pattern of the width's square u = w^2, kNodesPerOctave per octave of u, so the node
+// and the fraction are bits of float(u): no square root (the scan has u = w_geom^2 + blur^2 and
+// reads sigma_at_width_squared; a square root there cost about 2.5 % of the plain scan,
+// docs/BENCHMARKS.md 2026-12-22). The steps are relative, dw / w <= 1 / (2 kNodesPerOctave):
+// from 3e-5 px at the floor to 0.00098 px at 16 px (the table of 1/1024 px steps before
+// 2026-12-22 at the top, finer below; 12 octaves, 49 153 nodes, 393 kB, about 1.6 ms to build,
+// under shot noise 15-20 ms CPU below snr 100 the first time, the noise's own Monte Carlo).
+// Fine steps because the model is not smooth: the zero crossing's box filter steps with the
+// width, and the centre of gravity's bias at high snr ripples as pixels cross its threshold.
+// Measured against peak_sigma_v_px on widths off the nodes, three detectors at snr 10, 70 and
+// 1000 and under the default light budget: 99.9 % of widths within 1.8e-4 relative, all within
+// 7.9e-3 (the centre of gravity at snr 1000 near 11.74 px) (tests/calc/test_stripe_noise.cpp).
+// Throws as peak_sigma_v_px for snr <= 0 and, when called, for w <= 0 (NaN too).
 inline constexpr double kPeakCurveMaxWidthPx = 16.0;
 class PeakSigmaCurve {
  public:
-  static constexpr double kStepsPerPx = 1024;
+  static constexpr int kNodesPerOctaveLog2 = 12;
+  static constexpr std::uint32_t kNodesPerOctave = 1u << kNodesPerOctaveLog2;
   PeakSigmaCurve(PeakDetector d, double snr);  // white noise: PeakNoise{snr, 0}
   PeakSigmaCurve(PeakDetector d, PeakNoise noise);
   double operator()(double line_width_px) const {
-    const double x = (line_width_px - kMinLineWidthPx) * kStepsPerPx;
-    if (!(x >= 0 && x < last_)) return outside(line_width_px);
-    const auto k = static_cast<std::size_t>(x);
-    const double t = x - static_cast<double>(k);
-    return sigma_v_px_[k] + t * (sigma_v_px_[k + 1] - sigma_v_px_[k]);
+    if (!(line_width_px > 0)) return outside(line_width_px);
+    return sigma_at_width_squared(line_width_px * line_width_px);
+  }
+  // The same at the width's square u = w^2 (px^2): u below kMinLineWidthPx^2 (and NaN) reads the
+  // floor's value, u above kPeakCurveMaxWidthPx^2 the function at sqrt(u).
+  double sigma_at_width_squared(double u_px2) const {
+    const float u = static_cast<float>(u_px2);
+    if (!(u >= kU0)) return sigma_v_px_[0];
+    if (!(u < kU1)) return wide(u_px2);
+    const auto bits = std::bit_cast<std::uint32_t>(u);
+    const std::uint32_t k = (bits >> kShift) - kBase;
+    const double t = static_cast<double>(bits & kFraction) * (1.0 / (1u << kShift));
+    const double* s = sigma_v_px_.data() + k;
+    return s[0] + t * (s[1] - s[0]);
   }
 
  private:
-  double outside(double line_width_px) const;  // peak_sigma_v_px, or the floor's value
+  static constexpr float kU0 = static_cast<float>(kMinLineWidthPx * kMinLineWidthPx);        // 2^-4
+  static constexpr float kU1 = static_cast<float>(kPeakCurveMaxWidthPx * kPeakCurveMaxWidthPx);  // 2^8
+  static constexpr int kShift = 23 - kNodesPerOctaveLog2;  // a float's mantissa bits below the node's
+  static constexpr std::uint32_t kFraction = (1u << kShift) - 1;
+  static constexpr std::uint32_t kBase = std::bit_cast<std::uint32_t>(kU0) >> kShift;
+  double outside(double line_width_px) const;  // w <= 0 or NaN: peak_sigma_v_px throws
+  double wide(double u_px2) const;             // peak_sigma_v_px at sqrt(u)
   PeakDetector detector_;
   PeakNoise noise_;
-  double last_ = 0;                 // the last node's index
-  std::vector<double> sigma_v_px_;  // at kMinLineWidthPx + k / kStepsPerPx
+  std::vector<double> sigma_v_px_;  // at the widths sqrt(bit_cast<float>((kBase + k) << kShift))
 };
 
 // The Cramer-Rao bound of the same problem (an unbiased estimator's floor), for reference:
