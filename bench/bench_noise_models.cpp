@@ -22,7 +22,7 @@
 // a round, so the minimum is the steadiest figure under load). Then
 // the separate pass Simulator::stripe_sigma alone against the plain per-point oracle of the tests
 // (tests/sim/stripe_sigma_reference.hpp, the code before 2026-12-22), alternating, and the points
-// whose sigma differs between the scan's, the pass's and the oracle's.
+// whose sigma differs between the scan's, the pass's and the oracle's (and by more than 1e-6 relative).
 //
 //   build/bin/bench_noise_models [--scene examples/plate_flatness.toml] [--threads 2] [--repeats 5]
 //        [--sigma-px 0.03] [--wavelength-nm 660] [--line-width-mm 0.1] [--f-number N] [--snr S]
@@ -220,21 +220,29 @@ int main(int argc, char** argv) {
     ref_t.push_back(since(ts));
     ref_cpu.push_back(bench::process_cpu_seconds() - cs);
   }
-  // Points whose sigma differs between a and b (either array), and the largest |d sigma_z|.
+  // Points whose sigma differs between a and b (either array), those by more than 1e-6 relative
+  // (the tests' bound against the oracle, tests/sim/test_stripe_sigma.cpp kSigmaRel), and the
+  // largest relative difference.
+  struct Differ {
+    std::size_t n = 0, beyond = 0;
+    double max_rel = 0;
+  };
   auto differ = [&](const std::vector<float>& av, const std::vector<float>& az, const std::vector<float>& bv,
-                    const std::vector<float>& bz, double& max_dz) {
-    std::size_t n = av.size() == bv.size() ? 0 : std::max(av.size(), bv.size());
-    max_dz = 0;
+                    const std::vector<float>& bz) {
+    Differ d;
+    if (av.size() != bv.size()) d.n = d.beyond = std::max(av.size(), bv.size());
+    auto rel = [](float x, float y) { return x == y ? 0.0 : std::abs(double(x) / double(y) - 1); };
     for (std::size_t i = 0; i < std::min(av.size(), bv.size()); ++i)
       if (av[i] != bv[i] || az[i] != bz[i]) {
-        ++n;
-        max_dz = std::max(max_dz, double(std::abs(az[i] - bz[i])));
+        const double e = std::max(rel(av[i], bv[i]), rel(az[i], bz[i]));
+        ++d.n;
+        d.beyond += !(e <= 1e-6);
+        d.max_rel = std::max(d.max_rel, e);
       }
-    return n;
+    return d;
   };
-  double max_dz_ref = 0, max_dz_pass = 0;
-  const std::size_t differ_ref = differ(ref.sigma_v_px, ref.sigma_z_mm, scan_sv, scan_sz, max_dz_ref);
-  const std::size_t differ_pass = differ(last.sigma_v_px, last.sigma_z_mm, scan_sv, scan_sz, max_dz_pass);
+  const Differ differ_ref = differ(scan_sv, scan_sz, ref.sigma_v_px, ref.sigma_z_mm);
+  const Differ differ_pass = differ(scan_sv, scan_sz, last.sigma_v_px, last.sigma_z_mm);
   const bool same_quantiles = scan_metrics.sigma_v_px.median == last.metrics.sigma_v_px.median &&
                               scan_metrics.sigma_v_px.p95 == last.metrics.sigma_v_px.p95 &&
                               scan_metrics.sigma_z_mm.median == last.metrics.sigma_z_mm.median &&
@@ -287,10 +295,10 @@ int main(int argc, char** argv) {
              bench::median(new_t), bench::median(new_cpu), 1e6 * bench::median(new_cpu) / double(points),
              100 * bench::median(new_cpu) / plain_cpu, bench::median(ref_t), bench::median(ref_cpu),
              1e6 * bench::median(ref_cpu) / double(points), bench::median(new_cpu) / bench::median(ref_cpu));
-  fmt::print("  points whose sigma (the scan's) differs from the oracle's: {} of {} (max |d sigma_z| {:.3g} mm); from the "
-             "separate pass's: {} (max {:.3g} mm); quantiles {}\n",
-             differ_ref, ref.sigma_z_mm.size(), max_dz_ref, differ_pass, max_dz_pass,
-             same_quantiles ? "the same" : "DIFFER");
+  fmt::print("  points whose sigma (the scan's) differs from the oracle's: {} of {}, by more than 1e-6 relative: {} (max "
+             "relative {:.3g}); from the separate pass's: {} (max {:.3g}); quantiles {}\n",
+             differ_ref.n, ref.sigma_z_mm.size(), differ_ref.beyond, differ_ref.max_rel, differ_pass.n,
+             differ_pass.max_rel, same_quantiles ? "the same" : "DIFFER");
   if (rendered)
     fmt::print("rendered - none: wall {:.4f} s = {:.1f} % of the plain scan (detect_lines + measure_range_detected: "
                "{:.4f} s; the line's peak {:g} e-)\n",

@@ -529,10 +529,10 @@ void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, Fram
     if (std::isfinite(dz_dv))
       t.pz.push_back(std::abs(dz_dv) * (cam.v_step_px > 0 ? cam.v_step_px : 1.0) * cam.line_pitch_v_px);
   }
-  // The physics sigma of the profile's points, two at a time, in two loops of their own: the
-  // points' geometry, then their divisions, table lookups and square roots, which in a loop this
-  // short overlap from pair to pair (in one loop with the geometry, or interleaved with the
-  // triangulation above, one point's wait for them held up the next).
+  // The physics sigma of the profile's points in two loops of their own: the points' geometry,
+  // two at a time, then their divisions, table lookups and square roots, four at a time, which
+  // in a loop this short overlap from group to group (in one loop with the geometry, or
+  // interleaved with the triangulation above, one point's wait for them held up the next).
   if (sigma_) {
     const std::size_t n = t.obs.size(), m = n - first, pairs = (m + 1) / 2;
     const Eigen::Matrix3d R_ct = sigma_->R_cam_from_table(v.c, f.R_rt);
@@ -544,9 +544,10 @@ void FrameTracer::emit_points(const Frame& f, const View& v, FrameToken& t, Fram
     }
     t.sv.resize(n);
     t.sz.resize(n);
-    for (std::size_t j = 0; j < pairs; ++j) {
+    for (std::size_t j = 0; j < pairs; j += 2) {
       const std::size_t i0 = first + 2 * j;
-      sigma_->finish(v.c, s.terms[j], n - i0 >= 2 ? 2 : 1, &t.sv[i0], &t.sz[i0]);
+      sigma_->finish(v.c, s.terms[j], s.terms[std::min(j + 1, pairs - 1)], static_cast<int>(std::min<std::size_t>(4, n - i0)),
+                     &t.sv[i0], &t.sz[i0]);
     }
   }
   // ps_x: spacing of neighbouring columns (of the channel, for a colour camera) in this profile.

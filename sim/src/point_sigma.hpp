@@ -13,6 +13,10 @@
 #include <memory>
 #include <vector>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
@@ -21,6 +25,51 @@
 #include "lts/sim/simulator.hpp"
 
 namespace lts::sim::detail {
+
+// Masks and selects over the two lanes of an Eigen::Array2d, branch-free: Eigen 3.4's select
+// on an Array2d runs lane by lane, a compare and a branch each (in PointSigma::terms, 7 of them a
+// pair; these saved about 2.4 % of the plain scan on the benchmark's plate, docs/BENCHMARKS.md
+// 2026-12-22). SSE2 compares and bitwise blends where there are, else the plain lanes; either
+// way the same IEEE comparisons (NaN compares false, and unequal to 0), so the same values.
+namespace lanes {
+using Lanes = Eigen::Array2d;
+#if defined(__SSE2__)
+struct Mask {
+  __m128d m;
+};
+[[gnu::always_inline]] inline __m128d load(const Lanes& a) { return _mm_loadu_pd(a.data()); }
+[[gnu::always_inline]] inline Mask gt(const Lanes& a, const Lanes& b) { return {_mm_cmpgt_pd(load(a), load(b))}; }
+[[gnu::always_inline]] inline Mask gt(const Lanes& a, double b) { return {_mm_cmpgt_pd(load(a), _mm_set1_pd(b))}; }
+[[gnu::always_inline]] inline Mask nonzero(const Lanes& a) { return {_mm_cmpneq_pd(load(a), _mm_setzero_pd())}; }
+[[gnu::always_inline]] inline Mask from(bool b0, bool b1) {
+  return {_mm_castsi128_pd(_mm_set_epi64x(-static_cast<long long>(b1), -static_cast<long long>(b0)))};
+}
+[[gnu::always_inline]] inline Mask operator&(Mask a, Mask b) { return {_mm_and_pd(a.m, b.m)}; }
+[[gnu::always_inline]] inline Mask but_not(Mask a, Mask b) { return {_mm_andnot_pd(b.m, a.m)}; }  // a and not b
+[[gnu::always_inline]] inline bool any(Mask a) { return _mm_movemask_pd(a.m) != 0; }
+[[gnu::always_inline]] inline bool lane(Mask a, int j) { return (_mm_movemask_pd(a.m) >> j) & 1; }
+// c ? a : b per lane
+[[gnu::always_inline]] inline Lanes select(Mask c, const Lanes& a, const Lanes& b) {
+  Lanes r;
+  _mm_storeu_pd(r.data(), _mm_or_pd(_mm_and_pd(c.m, load(a)), _mm_andnot_pd(c.m, load(b))));
+  return r;
+}
+#else
+struct Mask {
+  bool b[2];
+};
+inline Mask gt(const Lanes& a, const Lanes& b) { return {{a[0] > b[0], a[1] > b[1]}}; }
+inline Mask gt(const Lanes& a, double b) { return {{a[0] > b, a[1] > b}}; }
+inline Mask nonzero(const Lanes& a) { return {{a[0] != 0, a[1] != 0}}; }
+inline Mask from(bool b0, bool b1) { return {{b0, b1}}; }
+inline Mask operator&(Mask a, Mask b) { return {{a.b[0] && b.b[0], a.b[1] && b.b[1]}}; }
+inline Mask but_not(Mask a, Mask b) { return {{a.b[0] && !b.b[0], a.b[1] && !b.b[1]}}; }
+inline bool any(Mask a) { return a.b[0] || a.b[1]; }
+inline bool lane(Mask a, int j) { return a.b[j]; }
+inline Lanes select(Mask c, const Lanes& a, const Lanes& b) { return Lanes(c.b[0] ? a[0] : b[0], c.b[1] ? a[1] : b[1]); }
+#endif
+inline Lanes select(Mask c, const Lanes& a, double b) { return select(c, a, Lanes::Constant(b)); }
+}  // namespace lanes
 
 class PointSigma {
  public:
@@ -56,7 +105,8 @@ class PointSigma {
   void at(std::size_t ci, const Eigen::Vector3d& p_cam, double dz_dv, const Eigen::Matrix3d& R_rig_from_table,
           int triangle, float& sigma_v_px, float& sigma_z_mm) const {
     const Eigen::Matrix3d R = R_cam_from_table(ci, R_rig_from_table);
-    finish(ci, terms(ci, R, p_cam, dz_dv, triangle, p_cam, dz_dv, triangle), 1, &sigma_v_px, &sigma_z_mm);
+    const Terms t = terms(ci, R, p_cam, dz_dv, triangle, p_cam, dz_dv, triangle);
+    finish(ci, t, t, 1, &sigma_v_px, &sigma_z_mm);
   }
 
   // The rotation terms takes: camera ci's from the table's, for a frame's R_rig_from_table.
@@ -73,6 +123,7 @@ class PointSigma {
     Terms t{Lanes::Zero(), Lanes::Zero(), Lanes::Ones(), Lanes::Zero(), Lanes::Ones(), Lanes::Zero()};
     const bool ok0 = std::isfinite(dz_dv0) && dz_dv0 != 0, ok1 = std::isfinite(dz_dv1) && dz_dv1 != 0;
     if (!ok0 && !ok1) return t;
+    const lanes::Mask ok = lanes::from(ok0, ok1);
     const CameraModel& cam = cameras_[ci];
     const PerCamera& k = pcs_[ci];
     const Lanes g = Lanes(dz_dv0, dz_dv1).abs();
@@ -87,12 +138,13 @@ class PointSigma {
     const Lanes a2 = ax * ax + ay * ay + az * az, b2 = Px * Px + Py * Py + Pz * Pz;
     const Lanes sx = ay * Pz - az * Py, sy = az * Px - ax * Pz, sz = ax * Py - ay * Px;
     const Lanes s2 = sx * sx + sy * sy + sz * sz;
-    const auto speckle = s2 > kSin2Min * a2 * b2;
-    for (int j = 0; j < 2; ++j)  // sin u_obs >= 1: throws, naming the input
-      if ((j ? ok1 : ok0) && speckle[j] && !(b2[j] > k.dist_min2_mm2)) throw_too_near(ci, b2[j]);
+    const lanes::Mask speckle = lanes::gt(s2, kSin2Min * a2 * b2);
+    // sin u_obs >= 1: throws, naming the input
+    if (const lanes::Mask near = lanes::but_not(ok & speckle, lanes::gt(b2, k.dist_min2_mm2)); lanes::any(near))
+      throw_too_near(ci, b2[lanes::lane(near, 0) ? 0 : 1]);
     const Lanes kb = k.speckle_k * b2;
-    t.speckle_num = speckle.select(kb * kb * a2, 0.0);
-    t.speckle_den = speckle.select(s2 * (g * g), 1.0);
+    t.speckle_num = lanes::select(speckle, kb * kb * a2, 0.0);
+    t.speckle_den = lanes::select(speckle, s2 * (g * g), 1.0);
     // The line's width on the sensor: the sheet (thickness w along the plane normal e) cuts the
     // surface (unit normal n) in a strip across the line, direction n x (n x e) / |n x e| =
     // (n (n.e) - e) / |n x e|, w / |n x e| long; its two ends P +- H, H = d w / (2 c2),
@@ -112,20 +164,20 @@ class PointSigma {
     // c2 = |n x e|^2 = |n x (n x e)|^2 = |d|^2 for a unit n (d = -n x (n x e)): d's own square,
     // without the cross product, and without the cancellation of 1 - (n.e)^2 near tangency
     const Lanes c2 = dx * dx + dy * dy + dz * dz;
-    const auto strip = c2 > 1e-12;  // |n x e| > 1e-6: the sheet not tangent to the surface
+    const lanes::Mask strip = lanes::gt(c2, 1e-12);  // |n x e| > 1e-6: the sheet not tangent to the surface
     if (!k.projected) {
       // v = fy Y / Z + cy at P +- H, H = d s, s = w / (2 c2):
       // v+ - v- = 2 fy s (d_y P_z - P_y d_z) / (P_z^2 - s^2 d_z^2) = fy w c2 (d_y P_z - P_y d_z) /
       // (c2^2 P_z^2 - w^2 d_z^2 / 4), both ends in front of the camera when P_z > s |d_z|, i.e.
       // P_z > 0 and that denominator > 0 (calc::Intrinsics::image_from_camera, paper eqs. 1-2).
       const Lanes den = (c2 * Pz) * (c2 * Pz) - 0.25 * (w * dz) * (w * dz);
-      const auto seen = strip && Pz > 0 && den > 0;  // else no geometric width (the blur's alone)
-      t.width_num = seen.select((cam.K.fy_px * w * c2 * (dy * Pz - Py * dz)).abs(), 0.0);
-      t.width_den = seen.select(den, 1.0);
+      const lanes::Mask seen = strip & lanes::gt(Pz, 0.0) & lanes::gt(den, 0.0);  // else no geometric width (the blur's alone)
+      t.width_num = lanes::select(seen, (cam.K.fy_px * w * c2 * (dy * Pz - Py * dz)).abs(), 0.0);
+      t.width_den = lanes::select(seen, den, 1.0);
     } else {
       const Lanes s = 0.5 * w / c2;
       for (int j = 0; j < 2; ++j)
-        t.width_num[j] = strip[j] ? projected_width_px(cam, Eigen::Vector3d(Px[j], Py[j], Pz[j]),
+        t.width_num[j] = lanes::lane(strip, j) ? projected_width_px(cam, Eigen::Vector3d(Px[j], Py[j], Pz[j]),
                                                        Eigen::Vector3d(dx[j], dy[j], dz[j]) * s[j])
                                   : 0.0;
     }
@@ -134,33 +186,58 @@ class PointSigma {
     t.blur2 = Lanes::Constant(k.blur2_px2);
     if (k.aperture)
       for (int j = 0; j < 2; ++j) t.blur2[j] += defocus2_px2(cam, Eigen::Vector3d(Px[j], Py[j], Pz[j]));
-    t.g = Lanes(ok0 ? g[0] : 0.0, ok1 ? g[1] : 0.0);
+    t.g = lanes::select(ok, g, 0.0);
     return t;
   }
 
-  // The second step: the sigmas of a pair's first `lanes` points (1 or 2) into sigma_v_px[0..],
-  // sigma_z_mm[0..].
-  [[gnu::always_inline]] void finish(std::size_t ci, const Terms& t, int lanes, float* sigma_v_px,
-                                     float* sigma_z_mm) const {
+  // The second step: the sigmas of two pairs' first `points` points (1 to 4: t0's lanes, then
+  // t1's) into sigma_v_px[0..], sigma_z_mm[0..]; a single pair is passed as both. The quotients
+  // and the width's square in double, the peak detector's sigma_v read at that square
+  // (calc::PeakSigmaCurve::sigma_at_width_squared: no square root), then the one square root in
+  // float, four points in one SSE packet (each lane the correctly rounded root of its double
+  // rounded to float, IEEE 754: a lane's value does not depend on its partners, with or without
+  // SSE). The sigmas are stored as float; the float root costs them at most a few float ulps
+  // (the tests bound them at 1e-6 relative, 1/500 of the curve's own interpolation error;
+  // DESIGN.md "How a point is computed").
+  [[gnu::always_inline]] void finish(std::size_t ci, const Terms& t0, const Terms& t1, int points,
+                                     float* sigma_v_px, float* sigma_z_mm) const {
     // num_s / den_s and num_w / den_w by the one reciprocal of den_s den_w (both are products of
     // a few millimetre-scale squares: far from a double's overflow and underflow).
-    const Lanes inv = 1.0 / (t.speckle_den * t.width_den);
-    const Lanes w_geom = t.width_num * t.speckle_den * inv;
-    const Lanes w_blur = (w_geom * w_geom + t.blur2).sqrt();
-    // floored (NaN too, as std::max(floor, w) does); a lane without a point reads the floor
-    const Lanes w_px = (w_blur > calc::kMinLineWidthPx && t.g != 0).select(w_blur, calc::kMinLineWidthPx);
+    const Lanes inv0 = 1.0 / (t0.speckle_den * t0.width_den), inv1 = 1.0 / (t1.speckle_den * t1.width_den);
+    const Lanes wg0 = t0.width_num * t0.speckle_den * inv0, wg1 = t1.width_num * t1.speckle_den * inv1;
+    // The line's width on the sensor squared: the geometric width and the blur in quadrature
+    // (calc::line_width_on_sensor_px); below the curve's floor, NaN too, the floor's value; a
+    // lane without a point reads the floor.
+    const Lanes u0 = lanes::select(lanes::nonzero(t0.g), wg0 * wg0 + t0.blur2, 0.0);
+    const Lanes u1 = lanes::select(lanes::nonzero(t1.g), wg1 * wg1 + t1.blur2, 0.0);
     const calc::PeakSigmaCurve& peak = *pcs_[ci].peak;
-    const Lanes sv_peak(peak(w_px[0]), peak(w_px[1]));
-    const Lanes sv = (sv_peak * sv_peak + t.speckle_num * t.width_den * inv).sqrt();
-    const Lanes sz = sv * t.g;
-    for (int j = 0; j < lanes; ++j) {
-      const bool has = t.g[j] != 0;
-      sigma_v_px[j] = has ? static_cast<float>(sv[j]) : 0.0f;
-      sigma_z_mm[j] = has ? static_cast<float>(sz[j]) : 0.0f;
+    const Lanes p0(peak.sigma_at_width_squared(u0[0]), peak.sigma_at_width_squared(u0[1]));
+    const Lanes p1(peak.sigma_at_width_squared(u1[0]), peak.sigma_at_width_squared(u1[1]));
+    const Quad sv = sqrt4(p0 * p0 + t0.speckle_num * t0.width_den * inv0, p1 * p1 + t1.speckle_num * t1.width_den * inv1);
+    const double g[4] = {t0.g[0], t0.g[1], t1.g[0], t1.g[1]};
+    for (int j = 0; j < points; ++j) {
+      const bool has = g[j] != 0;
+      sigma_v_px[j] = has ? sv.v[j] : 0.0f;
+      sigma_z_mm[j] = has ? static_cast<float>(static_cast<double>(sv.v[j]) * g[j]) : 0.0f;
     }
   }
 
  private:
+  // Four floats: the square roots of two pairs of doubles, each rounded to float.
+  struct Quad {
+    alignas(16) float v[4];
+  };
+  [[gnu::always_inline]] static Quad sqrt4(const Lanes& a, const Lanes& b) {
+    Quad q;
+#if defined(__SSE2__)
+    const __m128 f = _mm_movelh_ps(_mm_cvtpd_ps(_mm_loadu_pd(a.data())), _mm_cvtpd_ps(_mm_loadu_pd(b.data())));
+    _mm_store_ps(q.v, _mm_sqrt_ps(f));
+#else
+    for (int j = 0; j < 2; ++j) q.v[j] = std::sqrt(static_cast<float>(a[j])), q.v[2 + j] = std::sqrt(static_cast<float>(b[j]));
+#endif
+    return q;
+  }
+
   struct PerCamera {
     Eigen::Vector3d laser_origin_cam;  // the laser's origin in the camera frame
     Eigen::Vector3d e_cam;             // the laser plane's normal in the camera frame

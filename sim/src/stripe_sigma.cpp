@@ -238,7 +238,7 @@ void Simulator::stripe_sigma(ScanResult& ideal, const std::vector<CameraModel>& 
             sigma.R_cam_from_table(ci, trajectory.frames[static_cast<std::size_t>(o.frame)].T_rig_from_table.linear());
         const auto t = sigma.terms(ci, R, h.p_cam, h.dz_dv, obs[h.i].triangle, p_cam, dz_dv, o.triangle);
         float sv[2], sz[2];
-        sigma.finish(ci, t, 2, sv, sz);
+        sigma.finish(ci, t, t, 2, sv, sz);
         ideal.sigma_v_px[h.i] = sv[0], ideal.sigma_z_mm[h.i] = sz[0];
         ideal.sigma_v_px[i] = sv[1], ideal.sigma_z_mm[i] = sz[1];
         held.reset();

@@ -205,9 +205,15 @@ TEST_CASE("physics noise: the scene keys, the catalogue defaults and the errors"
 namespace {
 
 // Simulator::stripe_sigma against the plain per-point oracle (stripe_sigma_reference.hpp), every
-// point's float to the last bit, and the scan's own sigma (ScanOptions::physics_noise: computed
-// where the tracer makes each point) against both, with the same observations as the plain scan;
-// returns how many points have a sigma (> 0).
+// point's floats within kSigmaRel relative (0 where the oracle has no sigma), and the scan's own
+// sigma (ScanOptions::physics_noise: computed where the tracer makes each point) equal to the
+// pass's to the last bit, with the same observations as the plain scan; returns how many points
+// have a sigma (> 0).
+// kSigmaRel: the simulator takes its two square roots in float (PointSigma::finish), the oracle
+// in double; the bound of that on the stored float is a few float ulps (2^-24 = 6e-8 each: the
+// root's input rounded, the root rounded, the width's error through the curve's slope, the
+// second root, the product), 1/500 of the width curve's own interpolation error (5e-4).
+constexpr double kSigmaRel = 1e-6;
 std::size_t check_against_reference(const sim::Scene& scene, const sim::NoiseSpec& noise, int frame_stride) {
   const sim::PreparedScene p = sim::prepare_scene(scene, 2);
   sim::ScanOptions so;
@@ -221,24 +227,29 @@ std::size_t check_against_reference(const sim::Scene& scene, const sim::NoiseSpe
   REQUIRE(r.sigma_v_px.size() == ref.sigma_v_px.size());
   std::size_t differ = 0, positive = 0;
   double max_rel = 0;
+  auto rel = [](float a, float b) { return a == b ? 0.0 : std::abs(double(a) / double(b) - 1); };  // b == 0: inf
   for (std::size_t i = 0; i < ref.sigma_v_px.size(); ++i) {
-    if (r.sigma_v_px[i] != ref.sigma_v_px[i] || r.sigma_z_mm[i] != ref.sigma_z_mm[i]) {
-      ++differ;
-      max_rel = std::max(max_rel, std::abs(double(r.sigma_z_mm[i]) / ref.sigma_z_mm[i] - 1));
-    }
+    const double e = std::max(rel(r.sigma_v_px[i], ref.sigma_v_px[i]), rel(r.sigma_z_mm[i], ref.sigma_z_mm[i]));
+    max_rel = std::max(max_rel, e);
+    if (!(e <= kSigmaRel)) ++differ;
     if (ref.sigma_z_mm[i] > 0) ++positive;
   }
-  CHECK_MESSAGE(differ == 0, differ << " of " << ref.sigma_v_px.size() << " points differ, max relative " << max_rel);
-  // The quantiles (a radix select in the simulator) against std::nth_element's nearest ranks.
+  CHECK_MESSAGE(differ == 0, differ << " of " << ref.sigma_v_px.size() << " points differ by more than " << kSigmaRel
+                                    << ", max relative " << max_rel);
+  MESSAGE("the largest relative difference from the oracle: " << max_rel);
+  // The quantiles (a radix select in the simulator) against std::nth_element's nearest ranks of
+  // the same floats, and the oracle's within kSigmaRel.
   auto nearest_rank = [](std::vector<float> v, double q) {
     const std::size_t k = std::min(v.size() - 1, static_cast<std::size_t>(std::floor(q * double(v.size() - 1) + 0.5)));
     std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
     return double(v[k]);
   };
-  CHECK(r.metrics.sigma_v_px.median == nearest_rank(ref.sigma_v_px, 0.5));
-  CHECK(r.metrics.sigma_v_px.p95 == nearest_rank(ref.sigma_v_px, 0.95));
-  CHECK(r.metrics.sigma_z_mm.median == nearest_rank(ref.sigma_z_mm, 0.5));
-  CHECK(r.metrics.sigma_z_mm.p95 == nearest_rank(ref.sigma_z_mm, 0.95));
+  CHECK(r.metrics.sigma_v_px.median == nearest_rank(r.sigma_v_px, 0.5));
+  CHECK(r.metrics.sigma_v_px.p95 == nearest_rank(r.sigma_v_px, 0.95));
+  CHECK(r.metrics.sigma_z_mm.median == nearest_rank(r.sigma_z_mm, 0.5));
+  CHECK(r.metrics.sigma_z_mm.p95 == nearest_rank(r.sigma_z_mm, 0.95));
+  CHECK(std::abs(r.metrics.sigma_z_mm.median / nearest_rank(ref.sigma_z_mm, 0.5) - 1) <= kSigmaRel);
+  CHECK(std::abs(r.metrics.sigma_z_mm.p95 / nearest_rank(ref.sigma_z_mm, 0.95) - 1) <= kSigmaRel);
   CHECK(r.metrics.sigma_z_mm.at_q == r.metrics.sigma_z_mm.p95);
   CHECK(r.metrics.sigma_z_mm.n == ref.sigma_z_mm.size());
 
@@ -252,10 +263,10 @@ std::size_t check_against_reference(const sim::Scene& scene, const sim::NoiseSpe
   for (std::size_t i = 0; i < r.observations.size(); ++i) {
     if (t.observations[i].uv != r.observations[i].uv || t.observations[i].triangle != r.observations[i].triangle)
       ++moved;
-    if (t.sigma_v_px[i] != ref.sigma_v_px[i] || t.sigma_z_mm[i] != ref.sigma_z_mm[i]) ++differ_scan;
+    if (t.sigma_v_px[i] != r.sigma_v_px[i] || t.sigma_z_mm[i] != r.sigma_z_mm[i]) ++differ_scan;
   }
   CHECK(moved == 0);
-  CHECK_MESSAGE(differ_scan == 0, differ_scan << " of " << ref.sigma_v_px.size() << " of the scan's sigmas differ");
+  CHECK_MESSAGE(differ_scan == 0, differ_scan << " of " << ref.sigma_v_px.size() << " of the scan's sigmas differ from the pass's");
   CHECK(t.metrics.sigma_v_px.median == r.metrics.sigma_v_px.median);
   CHECK(t.metrics.sigma_v_px.p95 == r.metrics.sigma_v_px.p95);
   CHECK(t.metrics.sigma_z_mm.median == r.metrics.sigma_z_mm.median);
@@ -277,7 +288,7 @@ sim::NoiseSpec physics_noise(const sim::Scene& scene, const char* peak, double l
 
 }  // namespace
 
-TEST_CASE("physics noise: the per-point sigma equals the plain per-point closed forms bit for bit") {
+TEST_CASE("physics noise: the per-point sigma equals the plain per-point closed forms within 1e-6") {
   // The oracle evaluates every closed form at every point; the simulator takes the per-camera and
   // per-call constants out of the loop (docs/BENCHMARKS.md 2026-12-22). Scenes chosen to pass
   // every branch: a line narrower than a pixel (the clamped width) and wider ones (each detector's
