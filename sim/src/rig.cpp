@@ -124,8 +124,8 @@ double CameraModel::blur_px(double z_mm) const {
   return c_mm / pitch_mm;
 }
 
-double CameraModel::working_f_number(double f_number) const {
-  return calc::working_f_number(f_number, focus_mm ? calc::magnification(f_mm, *focus_mm) : 0.0);
+double CameraModel::working_f_number(double lens_f_number) const {
+  return calc::working_f_number(lens_f_number, focus_mm ? calc::magnification(f_mm, *focus_mm) : 0.0);
 }
 
 // DESIGN.md "Scheimpflug": the point's sharp image lies on its chief ray (through the lens centre)

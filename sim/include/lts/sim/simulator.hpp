@@ -49,7 +49,7 @@ struct CameraModel {
   // blur in the width"): calc::working_f_number(N, m), m = f / (focus_mm - f) the magnification
   // at its focus distance (the sensor sits at that image distance whatever the point's), m = 0
   // focused at infinity. What sets the diffraction blur on the sensor.
-  double working_f_number(double f_number) const;
+  double working_f_number(double lens_f_number) const;
   // Scheimpflug (DESIGN.md "Optics"): the sensor tilt of CameraSpec::scheimpflug_deg, held in
   // K.tilt (OpenCV tauX = -scheimpflug_deg, tauY = 0); 0: untilted.
   double scheimpflug_deg = 0;
