@@ -748,6 +748,20 @@ TEST_CASE("choose_laser: a colour camera's line pitch and the price follow the l
   CHECK(*two == doctest::Approx(2 * (500 + 300) + 900).epsilon(1e-12).scale(0));
 }
 
+// The main job's request (pz 0.02 mm, py 0.1 mm) for the one pair the laser tests below use:
+// the Photonfocus 3D03 with the LM16HC, the best design only.
+namespace {
+optimize::DesignRequest photonfocus_3d03_request() {
+  optimize::DesignRequest q;
+  q.pz_mm = 0.02;
+  q.py_mm = 0.1;
+  q.camera_ids = {"photonfocus-mv1-d2048x1088-3d03-g2"};
+  q.lens_ids = {"kowa-lm16hc"};
+  q.top = 1;
+  return q;
+}
+}  // namespace
+
 // The laser chosen again after NLopt (DESIGN.md "Choosing the laser"): the blade's Photonfocus 3D03
 // with the LM16HC is sized at 250 mm and F6.1, where the 405 nm StingRay's 0.1 mm line is the
 // quietest; refined to 325 mm and F3.5, the speckle falls with N and a narrow line's peak sigma_z
@@ -756,12 +770,7 @@ TEST_CASE("choose_laser: a colour camera's line pitch and the price follow the l
 // noise at its final geometry, by hand for each catalogue laser.
 TEST_CASE("run_design: the laser is chosen again at the refined design, by hand at its geometry") {
   const auto& dev = catalog::Catalog::builtin();
-  optimize::DesignRequest q;
-  q.pz_mm = 0.02;
-  q.py_mm = 0.1;  // the main job's
-  q.camera_ids = {"photonfocus-mv1-d2048x1088-3d03-g2"};
-  q.lens_ids = {"kowa-lm16hc"};
-  q.top = 1;
+  const optimize::DesignRequest q = photonfocus_3d03_request();
   const optimize::DesignReport r = optimize::run_design(blade(), dev, q);
   REQUIRE(r.ranked.size() == 1);
   const optimize::Candidate& c = r.ranked[0];
@@ -847,12 +856,7 @@ catalog::Catalog dim_and_zm18_catalog() {
 // time L / v + 2 v / a.
 TEST_CASE("run_design: a re-chosen laser's design is tuned again for it, its frame rate and cycle by hand") {
   const catalog::Catalog dev = dim_and_zm18_catalog();
-  optimize::DesignRequest q;
-  q.pz_mm = 0.02;
-  q.py_mm = 0.1;  // the main job's
-  q.camera_ids = {"photonfocus-mv1-d2048x1088-3d03-g2"};
-  q.lens_ids = {"kowa-lm16hc"};
-  q.top = 1;
+  const optimize::DesignRequest q = photonfocus_3d03_request();
   const optimize::DesignReport r = optimize::run_design(blade(), dev, q);
   REQUIRE(r.ranked.size() == 1);
   const optimize::Candidate& c = r.ranked[0];
