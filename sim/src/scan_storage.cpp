@@ -20,7 +20,7 @@ namespace {
 // The kept blocks of scan storage (detail::scan_storage_allocate). Never destroyed, so a scan
 // result that outlives other statics can still return its block; the system reclaims it at exit.
 struct StorageCache {
-  static constexpr std::size_t kMinBytes = std::size_t{16} << 20, kSlots = 4;
+  static constexpr std::size_t kMinBytes = std::size_t{16} << 20, kSlots = detail::kScanStorageKeptBlocks;
   std::mutex mutex;
   std::array<std::pair<void*, std::size_t>, kSlots> blocks{};
 };

@@ -21,9 +21,11 @@ static_assert(sizeof(Observation) == 56, "simulator.hpp documents 56-byte observ
 
 // Storage for scan arrays. Blocks of 16 MB and more are mapped in 2 MB pages where the kernel
 // grants them (madvise MADV_HUGEPAGE): a first scan faults once per 2 MB, not once per 4 KB.
-// Freed ones are kept (at most four) and handed to the next scan that fits in one: its pages are
-// already mapped, so a repeated scan (the optimizer, instance-variation Monte Carlo, benchmarks)
-// writes its output without page faults.
+// Freed ones are kept (at most kScanStorageKeptBlocks) and handed to the next scan that fits in
+// one (a kept block at most 4 times the size asked): its pages are already mapped, so a repeated
+// scan (the optimizer, instance-variation Monte Carlo, benchmarks) writes its output without page
+// faults.
+inline constexpr std::size_t kScanStorageKeptBlocks = 4;
 void* scan_storage_allocate(std::size_t bytes, std::size_t& granted_bytes);
 void scan_storage_release(void* p, std::size_t bytes) noexcept;
 

@@ -4,6 +4,8 @@
 // plain aligned allocations.
 #include <cstdint>
 #include <cstring>
+#include <utility>
+#include <vector>
 
 #include <doctest/doctest.h>
 
@@ -14,6 +16,13 @@ using namespace lts;
 TEST_CASE("scan storage: 16 MB and more in aligned 2 MB pages, writable to the end, kept for the next request") {
   constexpr std::size_t MB = std::size_t{1} << 20;
   const std::size_t asked = 20 * MB + 12345;  // not a multiple of 2 MB
+  // Blocks kept from the scans of earlier tests in this process may serve the first requests (a
+  // kept block up to 4 times the size asked): held, they leave the next request a fresh mapping.
+  std::vector<std::pair<void*, std::size_t>> held;
+  for (std::size_t i = 0; i < sim::detail::kScanStorageKeptBlocks; ++i) {
+    std::size_t g = 0;
+    held.emplace_back(sim::detail::scan_storage_allocate(asked, g), g);
+  }
   std::size_t granted = 0;
   void* p = sim::detail::scan_storage_allocate(asked, granted);
   REQUIRE(p != nullptr);
@@ -33,6 +42,7 @@ TEST_CASE("scan storage: 16 MB and more in aligned 2 MB pages, writable to the e
   CHECK(granted2 == granted);
   CHECK(static_cast<unsigned char*>(q)[granted2 - 1] == 0xA5);  // its pages stay mapped, contents and all
   sim::detail::scan_storage_release(q, granted2);
+  for (const auto& [b, g] : held) sim::detail::scan_storage_release(b, g);
 
   // Small blocks: exactly the size asked, 64-byte aligned.
   std::size_t granted3 = 0;
