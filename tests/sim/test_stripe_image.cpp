@@ -81,6 +81,10 @@ TEST_CASE("a column's profile on the plate: projected width and light budget by 
   const lts::sim::StripeSpec spec = lts::sim::stripe_spec(scene, lts::catalog::Catalog::builtin());
   REQUIRE(spec.cameras.size() == 1);
   CHECK(spec.cameras[0].f_number == 4);
+  // No catalogue camera: the physics noise model's default sensor (calc::WellFillBudget), 10 000 e
+  // full well and 10 e read noise (the renderer's own 5 e until 2026-12-22): one sensor for both.
+  CHECK(spec.cameras[0].full_well_e == 10000);
+  CHECK(spec.cameras[0].read_noise_e == 10);
   const lts::sim::Observation* centre = nullptr;
   for (const auto& o : run.result.observations)
     if (o.uv.x() == 640) centre = &o;

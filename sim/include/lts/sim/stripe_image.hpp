@@ -16,6 +16,7 @@
 #include "lts/calc/peak_detect.hpp"
 #include "lts/calc/speckle.hpp"
 #include "lts/calc/speckle_2d.hpp"
+#include "lts/calc/stripe_noise.hpp"
 #include "lts/catalog/catalog.hpp"
 #include "lts/sim/scene.hpp"
 #include "lts/sim/simulator.hpp"
@@ -38,8 +39,9 @@ struct StripeCamera {
   double pixel_um = 0;
   double f_number = 4;         // the camera's f_number (its aperture), else the lens' f_number_min (its widest)
   double qe = 0.5;             // at the laser's wavelength (catalogue qe_pct, interpolated)
-  double full_well_e = 10000;
-  double read_noise_e = 5;
+  // the sensor's defaults are the physics noise model's (calc::WellFillBudget): one sensor for both
+  double full_well_e = calc::WellFillBudget{}.full_well_e;
+  double read_noise_e = calc::WellFillBudget{}.read_noise_e;
   int bit_depth = 8;
 };
 
