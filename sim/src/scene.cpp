@@ -342,12 +342,28 @@ void read_physics_noise(Section& s, const catalog::Catalog& devices, Scene& scen
     return;
   }
   z.model = NoiseModelKind::physics;
+  // One value per quantity for this model and the rendered stripe ([stripe], read before):
+  // the wavelength, the line width and the F-number given in one section serve both; given in
+  // both, they must agree (DESIGN.md "Stripe noise from physics"). ph keeps what [noise] gave
+  // (the scene is written back as given).
+  const StripeSceneSpec& st = scene.stripe;
+  auto shared = [&](const char* key, const std::optional<double>& noise_value, double stripe_value) {
+    if (!(stripe_value > 0)) return noise_value;
+    if (noise_value && *noise_value != stripe_value)
+      s.fail(s.table().get(key), fmt::format("'{}' = {:g} and [stripe] {} = {:g} differ: it is one quantity for the "
+                                             "physics noise model and the rendered stripe; give it once",
+                                             key, *noise_value, key, stripe_value));
+    return std::optional<double>(stripe_value);
+  };
+  const std::optional<double> wavelength_nm = shared("wavelength_nm", ph.wavelength_nm, st.wavelength_nm);
+  const std::optional<double> line_width_mm = shared("line_width_mm", ph.line_width_mm, st.line_width_mm);
+  const std::optional<double> f_number = shared("f_number", ph.f_number, st.f_number);
   const catalog::Laser* laser = scene.laser.catalog_id.empty() ? nullptr : &devices.laser(scene.laser.catalog_id);
-  if (ph.wavelength_nm) ph.wavelength_used_nm = *ph.wavelength_nm;
+  if (wavelength_nm) ph.wavelength_used_nm = *wavelength_nm;
   else if (laser) ph.wavelength_used_nm = laser->wavelength_nm;
   else s.fail(nullptr, "model = \"physics\" needs 'wavelength_nm' (or a catalogue laser: [[laser]] laser = ID)");
-  if (ph.line_width_mm) {
-    ph.line_width_used_mm = *ph.line_width_mm;
+  if (line_width_mm) {
+    ph.line_width_used_mm = *line_width_mm;
   } else if (laser) {
     ph.line_width_used_mm = laser->line_width_mm;
     ph.line_width_vs_distance = laser->line_width_vs_distance;
@@ -359,14 +375,13 @@ void read_physics_noise(Section& s, const catalog::Catalog& devices, Scene& scen
     PhysicsNoiseSpec::PerCamera pc;
     pc.f_mm = c.f_mm;
     // The F-number: given, else the lens' (catalog::Lens::working_f_number, the one place).
-    if (ph.f_number) pc.f_number = *ph.f_number;
+    if (f_number) pc.f_number = *f_number;
     else if (c.f_number) pc.f_number = *c.f_number;  // the camera's aperture (DESIGN.md "Optics")
     else if (c.lens) pc.f_number = c.lens->working_f_number();
     else
       s.fail(nullptr, fmt::format("model = \"physics\" needs 'f_number' (camera '{}' names no catalogue lens)", c.name));
     // The light budget's sensor, one for the rendered stripe and this model (DESIGN.md "The SNR"):
     // the scene's [stripe] values where given, else the catalogue camera's, else calc's defaults.
-    const StripeSceneSpec& st = scene.stripe;
     calc::WellFillBudget budget;  // calc/stripe_noise.hpp: its defaults where neither has a figure
     if (st.full_well_e > 0) budget.full_well_e = st.full_well_e;
     else if (c.device && c.device->full_well_e) budget.full_well_e = *c.device->full_well_e;

@@ -62,10 +62,16 @@ StripeSpec stripe_spec(const Scene& scene, const catalog::Catalog& devices) {
     s.laser.width_vs_distance = l.line_width_vs_distance;
   }
   // The scene's [stripe] overrides of the laser (before the QE is read at its wavelength).
+  // The wavelength, the line width and the F-number are one quantity each for the rendered stripe
+  // and the physics noise model: [stripe]'s, else [noise]'s (the scene reader refuses two values
+  // that differ).
   const StripeSceneSpec& o = scene.stripe;
+  const PhysicsNoiseSpec& ph = scene.noise.physics;
   if (o.line_width_mm > 0) s.laser.line_width_mm = o.line_width_mm, s.laser.width_vs_distance.clear();
+  else if (ph.line_width_mm) s.laser.line_width_mm = *ph.line_width_mm, s.laser.width_vs_distance.clear();
   if (o.power_mw > 0) s.laser.power_mw = o.power_mw;
   if (o.wavelength_nm > 0) s.laser.wavelength_nm = o.wavelength_nm;
+  else if (ph.wavelength_nm) s.laser.wavelength_nm = *ph.wavelength_nm;
   for (const CameraSpec& c : scene.cameras) {
     StripeCamera sc;
     sc.pixel_um = c.pixel_um;
@@ -88,6 +94,7 @@ StripeSpec stripe_spec(const Scene& scene, const catalog::Catalog& devices) {
   s.speckle_exact_grid = o.speckle_exact_grid;
   for (StripeCamera& sc : s.cameras) {
     if (o.f_number > 0) sc.f_number = o.f_number;
+    else if (ph.f_number) sc.f_number = *ph.f_number;
     if (o.full_well_e > 0) sc.full_well_e = o.full_well_e;
     if (o.read_noise_e >= 0) sc.read_noise_e = o.read_noise_e;
     if (o.bit_depth > 0) sc.bit_depth = o.bit_depth;

@@ -139,3 +139,44 @@ TEST_CASE("[stripe] overrides the catalogue and the defaults, bad values name th
   CHECK_THROWS_WITH_AS(lts::test::scene_from(lts::test::plate_scene(300, 30, "", "[stripe]\nwidth = 1\n")),
                        doctest::Contains("[stripe] unknown key 'width'"), lts::sim::InputError);
 }
+
+TEST_CASE("the rendered stripe and the physics noise model: one wavelength, line width and F-number for both") {
+  const auto& cat = lts::catalog::Catalog::builtin();
+  // The plate scene names no catalogue laser or lens: each value comes from one section.
+  const std::string values = "wavelength_nm = 450\nline_width_mm = 0.3\nf_number = 11\n";
+  // [stripe] alone: the physics model takes its values (and the scene is written back as given).
+  const auto a = lts::test::scene_from(lts::test::plate_scene(150, 30, "", "[stripe]\n" + values + "[noise]\nmodel = \"physics\"\n"));
+  CHECK(a.noise.physics.wavelength_used_nm == 450);
+  CHECK(a.noise.physics.line_width_used_mm == 0.3);
+  REQUIRE(a.noise.physics.cameras.size() == 1);
+  CHECK(a.noise.physics.cameras[0].f_number == 11);
+  CHECK(!a.noise.physics.f_number);
+  const std::string written = lts::sim::scene_to_toml(a);
+  const std::string noise_written = written.substr(written.find("[noise]"));
+  CHECK(noise_written.find("model = \"physics\"") != std::string::npos);
+  for (const char* key : {"wavelength_nm", "line_width_mm", "f_number"})
+    CHECK(noise_written.substr(0, noise_written.find("\n\n")).find(key) == std::string::npos);
+  // [noise] alone: the renderer takes its values.
+  const auto b = lts::test::scene_from(lts::test::plate_scene(150, 30, "", "[noise]\nmodel = \"physics\"\n" + values));
+  const lts::sim::StripeSpec sb = lts::sim::stripe_spec(b, cat);
+  CHECK(sb.laser.wavelength_nm == 450);
+  CHECK(sb.laser.line_width_mm == 0.3);
+  REQUIRE(sb.cameras.size() == 1);
+  CHECK(sb.cameras[0].f_number == 11);
+  // Both, equal: accepted; differing: refused, naming both.
+  const auto c = lts::test::scene_from(
+      lts::test::plate_scene(150, 30, "", "[stripe]\n" + values + "[noise]\nmodel = \"physics\"\n" + values));
+  CHECK(c.noise.physics.cameras[0].f_number == 11);
+  for (const auto& [key, other_value] : {std::pair{"wavelength_nm", "500"}, {"line_width_mm", "0.5"}, {"f_number", "5"}}) {
+    CAPTURE(key);
+    const std::string other = std::string("[noise]\nmodel = \"physics\"\n") + values + "[stripe]\n" + key + " = " + other_value + "\n";
+    try {
+      (void)lts::test::scene_from(lts::test::plate_scene(150, 30, "", other));
+      FAIL("accepted");
+    } catch (const lts::sim::InputError& e) {
+      const std::string msg = e.what();
+      CHECK_MESSAGE(msg.find(std::string("'") + key + "'") != std::string::npos, msg);
+      CHECK_MESSAGE(msg.find(std::string("[stripe] ") + key + " = " + other_value + " differ") != std::string::npos, msg);
+    }
+  }
+}
