@@ -9,6 +9,9 @@
 //        bench_cad one FILE DEFL_MM [runs [MODE]]   one case: the four meshers (Watson / Delabella,
 //                                            parallel / serial) alternated, or only the MODE-th
 //                                            (0 W par, 1 W ser, 2 D par, 3 D ser)
+//        bench_cad estimate FILE DEFL_MM...   the triangles estimated before meshing (the size
+//                                            pre-check) against the mesher's, the estimate's seconds,
+//                                            and the process' peak resident MB (VmHWM) after each
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -81,6 +84,33 @@ int one(const std::string& file, double d, int runs, int only) {
   return 0;
 }
 
+long peak_resident_kb() {
+  std::FILE* f = std::fopen("/proc/self/status", "r");
+  if (!f) return 0;
+  char line[256];
+  long kb = 0;
+  while (std::fgets(line, sizeof line, f))
+    if (std::sscanf(line, "VmHWM: %ld", &kb) == 1) break;
+  std::fclose(f);
+  return kb;
+}
+
+int estimate(const std::string& file, const std::vector<double>& ds) {
+  std::printf("%-18s %9s %11s %11s %7s %10s %8s %9s\n", "file", "defl_mm", "estimated", "triangles", "ratio",
+              "estimate_s", "mesh_s", "peak_MB");
+  const std::string name = std::filesystem::path(file).filename().string();
+  for (double d : ds) {
+    sim::Tessellation tess;
+    tess.deflection_mm = d;
+    sim::CadInfo info;
+    const sim::Mesh m = sim::load_cad(file, tess, &info);
+    const double n = static_cast<double>(m.triangles.size());
+    std::printf("%-18s %9.4g %11.0f %11.0f %7.2f %10.3f %8.3f %9.0f\n", name.c_str(), d, info.estimated_triangles, n,
+                info.estimated_triangles / n, info.estimate_s, info.mesh_s, peak_resident_kb() / 1024.0);
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -88,6 +118,11 @@ int main(int argc, char** argv) {
   if (argc > 2 && std::strcmp(argv[1], "sweep") == 0) return sweep(argv[2], argc > 3 ? std::atoi(argv[3]) : 3);
   if (argc > 3 && std::strcmp(argv[1], "one") == 0) return one(argv[2], std::atof(argv[3]), argc > 4 ? std::atoi(argv[4]) : 3,
                                                           argc > 5 ? std::atoi(argv[5]) : -1);
+  if (argc > 3 && std::strcmp(argv[1], "estimate") == 0) {
+    std::vector<double> ds;
+    for (int i = 3; i < argc; ++i) ds.push_back(std::atof(argv[i]));
+    return estimate(argv[2], ds);
+  }
   const int runs = argc > 1 ? std::atoi(argv[1]) : 5;
   struct Case {
     const char* file;

@@ -22,7 +22,13 @@
 
 #include <fmt/format.h>
 
+#include <BRepAdaptor_Surface.hxx>
+#include <BRepBndLib.hxx>
+#include <BRepGProp.hxx>
+#include <BRepLProp_SLProps.hxx>
 #include <BRepMesh_IncrementalMesh.hxx>
+#include <Bnd_Box.hxx>
+#include <GProp_GProps.hxx>
 #include <BRepTools.hxx>
 #include <BRep_Builder.hxx>
 #include <BRep_Tool.hxx>
@@ -234,6 +240,77 @@ void visit(const Handle(XCAFDoc_ShapeTool)& st, const TDF_Label& label, const To
     builder.add_product(shape.Moved(loc), name);
 }
 
+// The triangles BRepMesh_IncrementalMesh will make at chordal deflection d and angular limit
+// theta, estimated from the B-rep before meshing (DESIGN.md "CAD import and units", the size
+// pre-check). A chord h on a curve of radius R = 1/k deviates from it by the sagitta h^2 k/8, so
+// the mesher's edge is h = min(sqrt(8 d / k), theta / k); equilateral triangles of edge h cover a
+// face of area A (BRepGProp::SurfaceProperties) in A (4/sqrt(3)) <1/h^2>, 1/h^2 = max(k/(8d),
+// k^2/theta^2) averaged over the face (an 8 x 8 grid of its parameter box, weighted by the area
+// element; k the larger principal curvature, BRepLProp_SLProps) and h no longer than the face's
+// box; a spline face at least two triangles per span of its control net. A planar face is meshed
+// from its boundary only: a fan of about one triangle per boundary node, its box's perimeter over
+// the edge h of a circle of the face's size. Checked against the mesher's counts on occt-misc parts
+// (DESIGN.md table). Written here: OpenCASCADE has no estimate of its mesher's output.
+double estimate_triangles(const std::vector<TopoDS_Shape>& shapes, double d, double theta, Bnd_Box& all) {
+  double n = 0;
+  for (const auto& s : shapes) {
+    BRepBndLib::Add(s, all, Standard_False);
+    for (TopExp_Explorer e(s, TopAbs_FACE); e.More(); e.Next()) {
+      const TopoDS_Face& f = TopoDS::Face(e.Current());
+      Bnd_Box fb;
+      BRepBndLib::Add(f, fb, Standard_False);
+      if (fb.IsVoid()) continue;
+      double x0, y0, z0, x1, y1, z1;
+      fb.Get(x0, y0, z0, x1, y1, z1);
+      double side[3] = {x1 - x0, y1 - y0, z1 - z0};
+      std::sort(side, side + 3);
+      const BRepAdaptor_Surface surf(f, Standard_True);
+      if (surf.GetType() == GeomAbs_Plane || side[0] <= 1e-9 * side[2]) {
+        const double r = side[2] / 2;
+        const double h = std::min(std::sqrt(8 * r * d), r * theta);
+        n += std::max(2.0, 2 * (side[1] + side[2]) / std::max(h, 1e-12));
+        continue;
+      }
+      GProp_GProps g;
+      BRepGProp::SurfaceProperties(f, g);
+      const double area = std::abs(g.Mass());
+      double u0, u1, v0, v1;
+      BRepTools::UVBounds(f, u0, u1, v0, v1);
+      // The edge the deflection and the angular limit allow across a curvature k, at most the face.
+      auto edge = [&](double k) {
+        return k > 0 ? std::min({std::sqrt(8 * d / k), theta / k, side[2]}) : side[2];
+      };
+      double sum = 0, weight = 0;
+      BRepLProp_SLProps p(surf, 2, 1e-9);
+      constexpr int kGrid = 8;
+      for (int i = 0; i < kGrid; ++i)
+        for (int j = 0; j < kGrid; ++j) {
+          p.SetParameters(u0 + (i + 0.5) * (u1 - u0) / kGrid, v0 + (j + 0.5) * (v1 - v0) / kGrid);
+          const double w = p.D1U().Crossed(p.D1V()).Magnitude();
+          if (!(w > 0)) continue;
+          double k1 = 0, k2 = 0;
+          if (p.IsCurvatureDefined()) k1 = std::abs(p.MaxCurvature()), k2 = std::abs(p.MinCurvature());
+          const double h = edge(std::max(k1, k2));
+          sum += w / (h * h);
+          weight += w;
+        }
+      const double inv_h2 = weight > 0 ? sum / weight : 1 / (side[2] * side[2]);
+      // Pairs of equilateral triangles of edge h (area sqrt(3)/4 h^2 each); a spline face at least
+      // one pair per span of its control net (the mesher follows it).
+      double cells = area * inv_h2 * 2 / std::sqrt(3.0);
+      if (surf.GetType() == GeomAbs_BSplineSurface || surf.GetType() == GeomAbs_BezierSurface)
+        cells = std::max(cells, double(surf.NbUPoles() - 1) * double(surf.NbVPoles() - 1));
+      n += std::max(2.0, 2 * cells);
+    }
+  }
+  return n;
+}
+
+// Resident bytes per triangle while OpenCASCADE meshes (its data structures, the Poly_Triangulation
+// it keeps, the Mesh built from it), the largest of bench_cad's peaks: hammer.iges 0.58 kB at
+// 90 k triangles, terrain.brep 1.1 kB at 404 k (DESIGN.md "CAD import and units").
+constexpr double kMeshBytesPerTriangle = 1100;
+
 // Breaks the mesher (OpenCASCADE polls UserBreak between its steps, from its worker threads too)
 // once the resident memory passes a limit; reads /proc at most every 20 ms.
 class MemoryGuard : public Message_ProgressIndicator {
@@ -280,6 +357,36 @@ void tessellate(const std::vector<TopoDS_Shape>& shapes, const Tessellation& tes
         all.extend(Eigen::Vector3d(p.X(), p.Y(), p.Z()));
       }
     deflection = all.isEmpty() ? 0.01 : std::max(1e-3 * all.diagonal().norm(), 1e-6);
+  }
+  // Before meshing: the size of the part and what meshing it at this deflection would take.
+  {
+    const auto tc = Clock::now();
+    Bnd_Box box;
+    const double n = estimate_triangles(shapes, deflection, tess.angle_deg * M_PI / 180.0, box);
+    info.estimated_triangles = n;
+    if (!box.IsVoid()) {
+      double x0, y0, z0, x1, y1, z1;
+      box.Get(x0, y0, z0, x1, y1, z1);
+      info.brep_size_mm = Eigen::Vector3d(x1 - x0, y1 - y0, z1 - z0);
+    }
+    info.estimate_s = std::chrono::duration<double>(Clock::now() - tc).count();
+    const double need = n * kMeshBytesPerTriangle;  // bytes
+    const std::size_t now = cad_detail::resident_bytes();
+    if (tess.estimate_memory && tess.max_resident_bytes > 0) {
+      const double room = tess.max_resident_bytes > now ? double(tess.max_resident_bytes - now) : 0.0;
+      // The estimate is as low as 0.47 of the mesher's count on large parts (DESIGN.md table):
+      // refused where twice it passes the budget; below that the guard still stops the mesher.
+      if (2 * need > room) {
+        const Eigen::Vector3d& z = info.brep_size_mm;
+        throw InputError(fmt::format(
+            "{}: the part is {:.4g} x {:.4g} x {:.4g} mm: tessellating it at a deflection of {:g} mm would make "
+            "about {:.3g} triangles and need {:.3g} to {:.3g} GB of memory, over the {:.3g} GB left (--max-memory, "
+            "or 80 % of what is available): give a coarser --deflection (a scene's [part] deflection_mm), "
+            "--units or --scale if the size is wrong, or a larger --max-memory",
+            name, z.x() / mm_per_part_mm, z.y() / mm_per_part_mm, z.z() / mm_per_part_mm, deflection / mm_per_part_mm,
+            n, need / 1e9, 2 * need / 1e9, room / 1e9));
+      }
+    }
   }
   IMeshTools_Parameters params;
   params.Deflection = deflection;
@@ -355,7 +462,10 @@ Mesh read_cad(const std::filesystem::path& path, const Tessellation& tess, doubl
   // Shapes in mm whatever the file's unit (OCCT converts on transfer; set, not assumed).
   Interface_Static::SetCVal("xstep.cascade.unit", "MM");
 
-  CadInfo info;
+  // Written through to the caller's as it is filled, so a refusal on the estimate still tells the size.
+  CadInfo local;
+  CadInfo& info = info_out ? *info_out : local;
+  info = CadInfo();
   info.format = step ? "STEP" : brep ? "BREP" : "IGES";
   using Clock = std::chrono::steady_clock;
   auto since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
@@ -477,7 +587,6 @@ Mesh read_cad(const std::filesystem::path& path, const Tessellation& tess, doubl
   if (info.solids == 0 && info.faces == 0) throw InputError(fmt::format("{}: the {} file has no faces", name, info.format));
   if (mesh.triangles.empty())
     throw InputError(fmt::format("{}: none of the {} faces of the {} file could be tessellated", name, info.faces, info.format));
-  if (info_out) *info_out = info;
   return mesh;
 }
 
@@ -488,7 +597,7 @@ Mesh read_cad(const std::filesystem::path& path, const Tessellation& tess, doubl
 // the InputError, 1 and another error's. No exception crosses the dlopen boundary. The name carries
 // the version of its arguments (v5: mm_per_given_unit, the user's unit the deflection is meant in), so a program and a module of two
 // different builds refuse each other cleanly instead of crashing.
-extern "C" __attribute__((visibility("default"))) int lts_cad_read_v5(const char* path,
+extern "C" __attribute__((visibility("default"))) int lts_cad_read_v6(const char* path,
                                                                    const lts::sim::Tessellation* tess,
                                                                    double mm_per_given_unit,
                                                                    lts::sim::Mesh* mesh, lts::sim::CadInfo* info,

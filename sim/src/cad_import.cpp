@@ -24,7 +24,7 @@ using cad_detail::is_iges_ext;
 using cad_detail::is_step_ext;
 using cad_detail::lower;
 
-// The module's lts_cad_read_v5: path, tessellation, mm per unit of the user's --units (0: the
+// The module's lts_cad_read_v6: path, tessellation, mm per unit of the user's --units (0: the
 // file's own; the deflection is meant in it), the mesh, the file's info, the error message.
 using ReadFn = int (*)(const char*, const Tessellation*, double, Mesh*, CadInfo*, std::string*);
 
@@ -48,9 +48,9 @@ ReadFn cad_module(const std::string& name) {
         why = ::dlerror();
         continue;
       }
-      fn = reinterpret_cast<ReadFn>(::dlsym(h, "lts_cad_read_v5"));
+      fn = reinterpret_cast<ReadFn>(::dlsym(h, "lts_cad_read_v6"));
       if (fn) return;
-      why = p + ": no lts_cad_read_v5 (a module of another build)";
+      why = p + ": no lts_cad_read_v6 (a module of another build)";
     }
     if (why.empty()) why = "liblts_cad.so not found beside the program";
   });
@@ -77,9 +77,9 @@ Mesh load_cad_in(const std::filesystem::path& path, const Tessellation& tess, do
   CadInfo info;
   std::string error;
   const int status = read(name.c_str(), &tess, mm_per_given_unit, &mesh, &info, &error);
+  if (info_out) *info_out = info;  // also on a refusal: the B-rep's size where it was measured
   if (status == 2) throw InputError(error);
   if (status != 0) throw std::runtime_error(error);
-  if (info_out) *info_out = info;
   return mesh;
 }
 
@@ -158,7 +158,18 @@ Mesh load_part(const std::filesystem::path& path, const PartUnits& units, PartRe
     tess.deflection_mm = units.deflection_mm;
     tess.max_resident_bytes = mesh_memory_limit(units.max_memory_bytes);
     // In mm by the file's own unit; the deflection is meant in the user's unit where one is given.
-    mesh = load_cad_in(path, tess, units.units.empty() ? 0.0 : mm_per_unit(units.units, name), &info);
+    try {
+      mesh = load_cad_in(path, tess, units.units.empty() ? 0.0 : mm_per_unit(units.units, name), &info);
+    } catch (const InputError& e) {
+      // Refused before meshing on its estimate: say too where the size looks like a wrong unit
+      // (the size warning every part gets, from the B-rep's box in the unit the file is read in).
+      if (info.estimated_triangles <= 0 || !(info.brep_size_mm.maxCoeff() > 0)) throw;
+      const double file = info.mm_per_file_unit > 0 ? info.mm_per_file_unit : 1;
+      const double s = units.units.empty() ? 1.0 : mm_per_unit(units.units, name) / file;
+      const std::string why = size_warning(s * info.brep_size_mm, units.units.empty() ? "file" : units.units);
+      if (why.empty()) throw;
+      throw InputError(std::string(e.what()) + "; " + why);
+    }
     r.cad = info;
     if (units.units.empty() && info.format == "BREP") {
       r.units = "mm";  // BREP stores no unit

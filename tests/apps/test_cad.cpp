@@ -75,6 +75,22 @@ TEST_CASE("lts-design on hammer.iges: 38 m in the file's own mm, warned, scaled 
   CHECK(s.text.find("warning") == std::string::npos);
 }
 
+TEST_CASE("lts-design on hammer.iges at --pz 0.02 (38 m, a 0.005 mm deflection): refused before meshing, in a second") {
+  if (!std::filesystem::exists(kHammer)) return;
+  // The estimate (about 1.7e7 triangles, 18 GB) passes a 4 GB budget: refused before meshing, the
+  // size and the unit hint in the message. Before the estimate the mesher ran until the budget
+  // (4 GB: some 20 s; the default 80 % of what is free: 106 s, 19 GB).
+  const Out o = run("lts-design --part " + kHammer + " --pz 0.02 --max-memory 4G");
+  CHECK(o.status == 2);
+  CHECK(o.text.find("lts-design: " + kHammer + ": the part is 1.332e+04 x 4379 x 3.891e+04 mm: tessellating it at a "
+                    "deflection of 0.005 mm would make about 1.6") != std::string::npos);
+  CHECK(o.text.find("--max-memory") != std::string::npos);
+  CHECK(o.text.find("larger than 5 m, read in the file's own unit") != std::string::npos);
+  // A normal part at the same request is meshed.
+  const Out screw = run("lts-design --part " + kScrew + " --pz 0.02 --max-memory 4G --list-groups");
+  CHECK(screw.status == 0);
+}
+
 TEST_CASE("lts-sim --max-memory stops the CAD mesher: screw.step at 0.0003 mm refused at a 2 MB budget, met at 2 GB") {
   if (!std::filesystem::exists(kScrew)) return;
   // screw.step at 0.0003 mm is about 106 k triangles, which OpenCASCADE's mesher builds with some
@@ -89,7 +105,8 @@ TEST_CASE("lts-sim --max-memory stops the CAD mesher: screw.step at 0.0003 mm re
       << "tilt_deg = 30\nside = \"-y\"\ntarget_mm = [0, 0, 20]\n\n"
       << "[motion]\nspeed_mm_s = 40\naccel_mm_s2 = 1000\nframe_rate_hz = 200\n";
   }
-  const std::string stopped = "lts-sim: " + kScrew + ": tessellating at a deflection of 0.0003 mm was stopped at ";
+  // Refused before meshing on its estimate (about 0.26 M triangles, 0.28 GB), the budget named.
+  const std::string stopped = "lts-sim: " + kScrew + ": the part is ";
   for (const char* how : {" --list-groups", " --json -q"}) {
     CAPTURE(how);
     const Out tight = run("lts-sim " + scene.string() + how + " --max-memory 2M");

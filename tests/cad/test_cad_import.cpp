@@ -228,6 +228,7 @@ TEST_CASE("a deflection too fine for the memory budget stops the mesher with an 
   // stop it, a budget of 2 GB must not.
   sim::Tessellation tight{0.0003, 20};
   tight.max_resident_bytes = sim::resident_memory_bytes() + (std::size_t{2} << 20);
+  tight.estimate_memory = false;  // the guard itself (the estimate before meshing would refuse it first)
   try {
     sim::load_cad(kScrew, tight);
     FAIL("the mesher was not stopped");
@@ -240,6 +241,26 @@ TEST_CASE("a deflection too fine for the memory budget stops the mesher with an 
   sim::Tessellation roomy{0.0003, 20};
   roomy.max_resident_bytes = sim::resident_memory_bytes() + (std::size_t{2} << 30);
   CHECK(sim::load_cad(kScrew, roomy).triangles.size() > 100000);
+}
+
+TEST_CASE("the triangles estimated before meshing are within 0.4 to 3 of the mesher's on four occt-misc parts") {
+  // bench_cad estimate (DESIGN.md "CAD import and units", the size pre-check): the ratios measured
+  // are 0.47 (hammer.iges, 2 mm) to 2.85 (bottle.brep, 0.005 mm).
+  struct Case {
+    std::string file;
+    double deflection_mm;
+  };
+  const std::vector<Case> cases = {{kScrew, 0.005}, {kHammer, 2}, {"/usr/share/opencascade/data/occ/bottle.brep", 0.005},
+                                   {"/usr/share/opencascade/data/occ/CrankArm.brep", 0.02}};
+  for (const auto& c : cases) {
+    if (!installed(c.file)) continue;
+    CAPTURE(c.file);
+    sim::CadInfo info;
+    const sim::Mesh m = sim::load_cad(c.file, sim::Tessellation{c.deflection_mm, 20}, &info);
+    const double ratio = info.estimated_triangles / static_cast<double>(m.triangles.size());
+    CHECK(ratio > 0.4);
+    CHECK(ratio < 3.0);
+  }
 }
 
 TEST_CASE("both 2D Delaunays (Watson, Delabella): closed where the B-rep shell is, volume within deflection x area") {

@@ -32,6 +32,11 @@ struct Tessellation {
   // between the mesher's steps): a too fine deflection on a large part is refused before the
   // kernel runs out of memory. 0: no limit. load_part sets it from PartUnits::max_memory_bytes.
   std::size_t max_resident_bytes = 0;
+  // Before meshing, the triangles and memory the deflection would take are estimated from the
+  // B-rep (faces' areas and boxes; DESIGN.md "CAD import and units"): load_cad throws InputError at
+  // once, naming the part's size and the estimate, where twice it passes max_resident_bytes.
+  // false: only the guard above (tests of the guard).
+  bool estimate_memory = true;
 };
 
 // True for .step .stp .iges .igs (any case), also with a trailing .gz.
@@ -50,6 +55,11 @@ struct CadInfo {
   double read_s = 0, transfer_s = 0, mesh_s = 0, convert_s = 0;
   // Faces Delabella's Delaunay left untriangulated, meshed again with Watson's.
   int faces_remeshed = 0;
+  // The B-rep's bounding box (BRepBndLib, in OpenCASCADE's mm) and the triangles estimated before
+  // meshing (Tessellation::estimate_memory), with the seconds the estimate took. Filled also when
+  // load_part is refused on the estimate.
+  Eigen::Vector3d brep_size_mm = Eigen::Vector3d::Zero();
+  double estimated_triangles = 0, estimate_s = 0;
 };
 
 // Reads a STEP or IGES file in double precision, converts it to mm by the file's own length unit
