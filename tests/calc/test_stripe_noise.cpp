@@ -537,18 +537,21 @@ TEST_CASE("PeakSigmaCurve: peak_sigma_v_px at one detector and snr, tabulated") 
   // 1.0e-3 and 0.061, and these checks failed; the table of 1/1024 px steps in w before
   // 2026-12-22 gave 3.1e-4 and 4.0e-3, one of 1/64 px steps 0.056 and 0.52); wider than the
   // table, and at the floor, the function's own value.
+  auto check_interpolation = [](const PeakSigmaCurve& curve, PeakDetector d, PeakNoise noise) {
+    std::vector<double> err;
+    for (int i = 0; 0.25 + 0.00317 * i < 16; ++i) {
+      const double w = 0.25 + 0.00317 * i;
+      err.push_back(std::abs(curve(w) / peak_sigma_v_px(d, w, noise) - 1));
+    }
+    std::sort(err.begin(), err.end());
+    CHECK(err[err.size() * 999 / 1000] < 5e-4);
+    CHECK(err.back() < 1e-2);
+  };
   for (PeakDetector d : {PeakDetector::centre_of_gravity, PeakDetector::gaussian_fit, PeakDetector::zero_crossing}) {
     for (double snr : {10.0, 70.0, 1000.0}) {
       const PeakSigmaCurve curve(d, snr);
-      std::vector<double> err;
-      for (int i = 0; 0.25 + 0.00317 * i < 16; ++i) {
-        const double w = 0.25 + 0.00317 * i;
-        err.push_back(std::abs(curve(w) / peak_sigma_v_px(d, w, snr) - 1));
-      }
-      std::sort(err.begin(), err.end());
       CAPTURE(snr);
-      CHECK(err[err.size() * 999 / 1000] < 5e-4);
-      CHECK(err.back() < 1e-2);
+      check_interpolation(curve, d, PeakNoise{snr, 0});
       CHECK(curve(20.0) == peak_sigma_v_px(d, 20.0, snr));
       CHECK(curve(0.1) == peak_sigma_v_px(d, 0.1, snr));
       // Read at the width's square (the scan's way): on a node (u a power of 2 is one), the
@@ -568,14 +571,7 @@ TEST_CASE("PeakSigmaCurve: peak_sigma_v_px at one detector and snr, tabulated") 
   CHECK(budget.shot_fraction == doctest::Approx(5000.0 / 5100).epsilon(1e-12).scale(0));
   for (PeakDetector d : {PeakDetector::centre_of_gravity, PeakDetector::gaussian_fit, PeakDetector::zero_crossing}) {
     const PeakSigmaCurve curve(d, budget);
-    std::vector<double> err;
-    for (int i = 0; 0.25 + 0.00317 * i < 16; ++i) {
-      const double w = 0.25 + 0.00317 * i;
-      err.push_back(std::abs(curve(w) / peak_sigma_v_px(d, w, budget) - 1));
-    }
-    std::sort(err.begin(), err.end());
-    CHECK(err[err.size() * 999 / 1000] < 5e-4);
-    CHECK(err.back() < 1e-2);
+    check_interpolation(curve, d, budget);
     CHECK(curve(20.0) == peak_sigma_v_px(d, 20.0, budget));
   }
   CHECK_THROWS_AS(PeakSigmaCurve(PeakDetector::centre_of_gravity, PeakNoise{70, -0.1}), std::invalid_argument);

@@ -161,7 +161,7 @@ double peak_sigma_v_px(PeakDetector d, double line_width_px, PeakNoise noise);
 // docs/BENCHMARKS.md 2026-12-22). The steps are relative, dw / w <= 1 / (2 kNodesPerOctave):
 // from 3e-5 px at the floor to 0.00098 px at 16 px (the table of 1/1024 px steps before
 // 2026-12-22 at the top, finer below; 12 octaves, 49 153 nodes, 393 kB, about 1.6 ms to build,
-// under shot noise 15-20 ms CPU below snr 100 the first time, the noise's own Monte Carlo).
+// under shot noise 17.7 ms CPU the first time at snr 70, the noise's own Monte Carlo).
 // Fine steps because the model is not smooth: the zero crossing's box filter steps with the
 // width, and the centre of gravity's bias at high snr ripples as pixels cross its threshold.
 // Measured against peak_sigma_v_px on widths off the nodes, three detectors at snr 10, 70 and
